@@ -1,0 +1,3 @@
+from occa_build.cli import main
+
+raise SystemExit(main())
