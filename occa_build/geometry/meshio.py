@@ -1,4 +1,4 @@
-"""Quad mesh file formats: OBJ (quads kept, exact shortest-repr coordinates) and GLB."""
+"""Quad mesh file formats: OBJ read/write (quads kept, exact shortest-repr coordinates) and GLB."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import io
 
 import numpy as np
 
-from occa_build.geometry.quadmesh import QuadMesh
+from occa_build.geometry.quadmesh import QuadMesh, edges, half_edges
 
 
 def obj_bytes(mesh: QuadMesh, header: str = "occa-build") -> bytes:
@@ -15,6 +15,104 @@ def obj_bytes(mesh: QuadMesh, header: str = "occa-build") -> bytes:
     lines += [f"v {x!r} {y!r} {z!r}" for x, y, z in mesh.vertices.tolist()]
     lines += ["f " + " ".join(str(i + 1) for i in face) for face in mesh.faces.tolist()]
     return ("\n".join(lines) + "\n").encode("ascii")
+
+
+def read_obj(data: bytes) -> QuadMesh:
+    """Parse a Wavefront OBJ of quads; ValueError naming the line for anything else.
+
+    Accepts ``v x y z [w]`` and ``f a b c d`` (``a/t/n`` and negative indices allowed); other
+    records (vt, vn, g, o, s, usemtl, ...) are ignored. Rejects non-quad faces, bad indices,
+    repeated corners, edges shared by more than two faces and inconsistently oriented faces.
+    """
+    lines = data.decode("utf-8", errors="replace").splitlines()
+    lines = [ln.split("#", 1)[0] if "#" in ln else ln for ln in lines]
+    rows = [ln.split() for ln in lines]
+    v_at = [k for k, r in enumerate(rows) if r and r[0] == "v"]
+    f_at = [k for k, r in enumerate(rows) if r and r[0] == "f"]
+    for k in v_at:
+        if len(rows[k]) not in (4, 5):
+            raise ValueError(f"line {k + 1}: vertex needs 3 coordinates: {lines[k].strip()!r}")
+    try:
+        verts = np.array([rows[k][1:4] for k in v_at], dtype=np.float64).reshape(-1, 3)
+    except ValueError:
+        bad = next(k for k in v_at if not _floats(rows[k][1:4]))
+        raise ValueError(f"line {bad + 1}: bad vertex {lines[bad].strip()!r}") from None
+    for n_face, k in enumerate(f_at):
+        if len(rows[k]) != 5:
+            raise ValueError(
+                f"line {k + 1}: face {n_face} has {len(rows[k]) - 1} corners; "
+                "only quads are supported (strips need quad faces)"
+            )
+    tokens = [t for k in f_at for t in rows[k][1:]]
+    if any("/" in t for t in tokens):
+        tokens = [t.split("/", 1)[0] for t in tokens]
+    try:
+        idx = np.array(tokens, dtype=np.int64).reshape(-1, 4) if tokens else np.zeros((0, 4), np.int64)
+    except ValueError:
+        bad = next(k for k in f_at if not _ints(rows[k][1:]))
+        raise ValueError(f"line {bad + 1}: bad face {lines[bad].strip()!r}") from None
+    v_line = np.asarray(v_at, np.int64)
+    f_line = np.asarray(f_at, np.int64)
+    defined = np.searchsorted(v_line, f_line)
+    idx = np.where(idx > 0, idx - 1, defined[:, None] + idx)
+    out = (idx < 0) | (idx >= defined[:, None])
+    if out.any():
+        n_face = int(np.flatnonzero(out.any(axis=1))[0])
+        raise ValueError(f"line {f_line[n_face] + 1}: face {n_face} refers to a vertex not defined before it")
+    srt = np.sort(idx, axis=1)
+    rep = (srt[:, 1:] == srt[:, :-1]).any(axis=1)
+    if rep.any():
+        n_face = int(np.flatnonzero(rep)[0])
+        raise ValueError(f"line {f_line[n_face] + 1}: face {n_face} repeats a vertex")
+    faces = idx
+    face_line = f_line + 1
+    if not len(faces):
+        raise ValueError("OBJ has no faces")
+    _check_obj_manifold(faces, face_line)
+    return QuadMesh(verts, faces)
+
+
+def _floats(tokens: list[str]) -> bool:
+    """Whether every token parses as a float."""
+    try:
+        [float(t) for t in tokens]
+    except ValueError:
+        return False
+    return True
+
+
+def _ints(tokens: list[str]) -> bool:
+    """Whether every token's leading index parses as an int."""
+    try:
+        [int(t.split("/", 1)[0]) for t in tokens]
+    except ValueError:
+        return False
+    return True
+
+
+def _check_obj_manifold(faces: np.ndarray, lines: np.ndarray) -> None:
+    """Raise ValueError naming edge, faces and OBJ lines of a non-manifold or flipped edge."""
+    uniq, inverse = edges(faces)
+    counts = np.bincount(inverse, minlength=len(uniq))
+    if counts.max() > 2:
+        e = int(np.flatnonzero(counts > 2)[0])
+        users = np.flatnonzero(inverse == e) // 4
+        a, b = (uniq[e] + 1).tolist()
+        raise ValueError(
+            f"non-manifold edge {e} (vertices {a}-{b}) is shared by {counts[e]} faces "
+            f"{users.tolist()} on lines {lines[users].tolist()}; at most two faces may share an edge"
+        )
+    he = half_edges(faces)
+    keys = he[:, 0] * (int(he.max()) + 1) + he[:, 1]
+    order = np.argsort(keys, kind="stable")
+    same = np.flatnonzero(keys[order][1:] == keys[order][:-1])
+    if same.size:
+        h0, h1 = int(order[same[0]]), int(order[same[0] + 1])
+        a, b = (he[h1] + 1).tolist()
+        raise ValueError(
+            f"edge {a}-{b} runs the same way in faces {h0 // 4} and {h1 // 4} (lines {lines[h0 // 4]} "
+            f"and {lines[h1 // 4]}): faces must be consistently oriented"
+        )
 
 
 def triangulate(faces: np.ndarray) -> np.ndarray:

@@ -43,23 +43,58 @@ class QuadMesh:
     def n_faces(self) -> int:
         return len(self.faces)
 
+    def with_vertices(self, vertices: np.ndarray) -> QuadMesh:
+        """Same connectivity and fixed mask, new positions."""
+        return QuadMesh(vertices, self.faces, self.fixed)
+
 
 def half_edges(faces: np.ndarray) -> np.ndarray:
     """All directed face edges, (4F, 2), ordered face by face, corner by corner."""
     return np.stack([faces, np.roll(faces, -1, axis=1)], axis=-1).reshape(-1, 2)
 
 
+def _edge_keys(he: np.ndarray) -> tuple[np.ndarray, int]:
+    """Undirected int64 key ``min * n + max`` per half-edge (fast 1-D unique instead of rows)."""
+    n = int(he.max()) + 1 if he.size else 1
+    lo = np.minimum(he[:, 0], he[:, 1])
+    hi = np.maximum(he[:, 0], he[:, 1])
+    return lo * n + hi, n
+
+
 def edges(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Unique undirected edges (E, 2) sorted, and for each half-edge its edge index (4F,)."""
-    he = np.sort(half_edges(faces), axis=1)
-    uniq, inverse = np.unique(he, axis=0, return_inverse=True)
-    return uniq, inverse.reshape(-1)
+    he = half_edges(np.asarray(faces, dtype=np.int64))
+    if not len(he):
+        return np.zeros((0, 2), np.int64), np.zeros(0, np.int64)
+    keys, n = _edge_keys(he)
+    uniq, inverse = np.unique(keys, return_inverse=True)
+    return np.stack([uniq // n, uniq % n], axis=1), inverse.reshape(-1)
 
 
 def edge_face_counts(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Unique edges and how many faces use each (1 = boundary, 2 = interior, >2 non-manifold)."""
     uniq, inverse = edges(faces)
     return uniq, np.bincount(inverse, minlength=len(uniq))
+
+
+def face_adjacency(faces: np.ndarray) -> np.ndarray:
+    """(F, 4) index of the face across edge ``i`` of each face, -1 on the boundary.
+
+    Raises ValueError on an edge shared by more than two faces.
+    """
+    _, inverse = edges(faces)
+    counts = np.bincount(inverse)
+    if counts.size and counts.max() > 2:
+        bad = int(np.flatnonzero(counts > 2)[0])
+        raise ValueError(f"edge {bad} is shared by {counts[bad]} faces (non-manifold)")
+    order = np.argsort(inverse, kind="stable")
+    sorted_edge = inverse[order]
+    pair = np.flatnonzero(sorted_edge[1:] == sorted_edge[:-1])
+    adj = np.full(len(inverse), -1, np.int64)
+    a, b = order[pair], order[pair + 1]
+    adj[a] = b // 4
+    adj[b] = a // 4
+    return adj.reshape(-1, 4)
 
 
 def boundary_edges(faces: np.ndarray) -> np.ndarray:
@@ -89,6 +124,13 @@ def boundary_loops(faces: np.ndarray) -> list[np.ndarray]:
     return loops
 
 
+def boundary_vertices(faces: np.ndarray, n_vertices: int) -> np.ndarray:
+    """Boolean mask of vertices on a naked edge."""
+    mask = np.zeros(n_vertices, bool)
+    mask[boundary_edges(faces).reshape(-1)] = True
+    return mask
+
+
 def valence(faces: np.ndarray, n_vertices: int) -> np.ndarray:
     """Number of faces around each vertex."""
     return np.bincount(faces.reshape(-1), minlength=n_vertices)
@@ -98,3 +140,33 @@ def euler_characteristic(faces: np.ndarray, n_vertices: int | None = None) -> in
     """V - E + F, counting only vertices used by a face unless ``n_vertices`` is given."""
     n_v = len(np.unique(faces)) if n_vertices is None else n_vertices
     return int(n_v - len(edges(faces)[0]) + len(faces))
+
+
+def check_manifold(faces: np.ndarray) -> None:
+    """Raise ValueError naming the first face/edge that is degenerate, non-manifold or mis-oriented."""
+    faces = np.asarray(faces, dtype=np.int64)
+    srt = np.sort(faces, axis=1)
+    dup = np.flatnonzero((srt[:, 1:] == srt[:, :-1]).any(axis=1))
+    if dup.size:
+        f = int(dup[0])
+        raise ValueError(f"face {f} repeats a vertex: {faces[f].tolist()}")
+    he = half_edges(faces)
+    uniq, inverse = edges(faces)
+    counts = np.bincount(inverse, minlength=len(uniq))
+    if counts.size and counts.max() > 2:
+        e = int(np.flatnonzero(counts > 2)[0])
+        users = (np.flatnonzero(inverse == e) // 4).tolist()
+        raise ValueError(
+            f"edge {e} ({uniq[e, 0]}-{uniq[e, 1]}) is shared by {counts[e]} faces {users}: "
+            "a quad mesh for strips must be manifold (at most two faces per edge)"
+        )
+    keys = he[:, 0] * (int(he.max()) + 1) + he[:, 1]
+    order = np.argsort(keys, kind="stable")
+    same = np.flatnonzero(keys[order][1:] == keys[order][:-1])
+    if same.size:
+        h = int(order[same[0] + 1])
+        a, b = he[h].tolist()
+        raise ValueError(
+            f"edge {a}-{b} runs the same way in faces {int(order[same[0]]) // 4} and {h // 4}: "
+            "faces must be consistently oriented"
+        )

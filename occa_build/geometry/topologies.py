@@ -1,31 +1,143 @@
-"""Base quad meshes for each ``topology.kind``; every generator returns a QuadMesh."""
+"""Base quad meshes for each ``topology.kind``; every generator returns a ``Base``.
+
+A ``Base`` is a QuadMesh (``fixed`` = boundary vertices) plus the exact curves its boundary
+loops lie on. Units are whatever the caller uses (the spec uses millimetres).
+"""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
-from occa_build.geometry.quadmesh import QuadMesh
+from occa_build.geometry.curves import Base, BoundaryCurve
+from occa_build.geometry.meshio import read_obj
+from occa_build.geometry.quadmesh import QuadMesh, boundary_loops
 
 
-def catenoid(radius: float, separation: float, around: int, along: int) -> QuadMesh:
-    """Two coaxial rings (radius, z = -h/2 and +h/2) joined by a cylinder of quads.
+def coaxial_rings(rings: Sequence[tuple[float, float]], around: int, along: int) -> Base:
+    """Film through coaxial circles ``rings = [(z, radius), ...]`` (z increasing), all fixed.
 
-    ``around`` quads around the axis, ``along`` quads between the rings. Faces are
-    counter-clockwise seen from outside (normals point away from the axis). Both rings fixed.
+    ``around`` quads around the z axis, ``along`` quads between consecutive rings; faces are
+    counter-clockwise seen from outside (normals away from the axis).
     """
+    rings = [(float(z), float(r)) for z, r in rings]
+    if len(rings) < 2:
+        raise ValueError("a coaxial film needs at least two rings")
+    zs = np.array([z for z, _ in rings])
+    rs = np.array([r for _, r in rings])
+    if np.any(np.diff(zs) <= 0) or np.any(rs <= 0):
+        raise ValueError("rings must have increasing z and positive radii")
+    if around < 3 or along < 1:
+        raise ValueError("need around >= 3 and along >= 1")
+    t = np.linspace(0.0, 1.0, along + 1)[:-1]
+    z = np.concatenate([zs[i] + (zs[i + 1] - zs[i]) * t for i in range(len(zs) - 1)] + [zs[-1:]])
+    r = np.concatenate([rs[i] + (rs[i + 1] - rs[i]) * t for i in range(len(rs) - 1)] + [rs[-1:]])
     theta = 2.0 * np.pi * np.arange(around) / around
-    z = np.linspace(-separation / 2.0, separation / 2.0, along + 1)
-    ring = np.stack([radius * np.cos(theta), radius * np.sin(theta)], axis=1)
-    vertices = np.concatenate(
-        [np.repeat(ring[None], along + 1, axis=0), np.repeat(z, around)[:, None].reshape(along + 1, around, 1)],
-        axis=2,
+    rows = len(z)
+    vertices = np.stack(
+        [np.outer(r, np.cos(theta)), np.outer(r, np.sin(theta)), np.repeat(z[:, None], around, axis=1)],
+        axis=-1,
     ).reshape(-1, 3)
     i = np.arange(around)
-    j = np.arange(along)[:, None]
+    j = np.arange(rows - 1)[:, None]
     a = j * around + i
     b = j * around + (i + 1) % around
     faces = np.stack([a, b, b + around, a + around], axis=-1).reshape(-1, 4)
     fixed = np.zeros(len(vertices), bool)
-    fixed[:around] = True
-    fixed[-around:] = True
-    return QuadMesh(vertices, faces, fixed)
+    curves = []
+    for k, (zk, rk) in enumerate(rings):
+        idx = k * along * around + i
+        fixed[idx] = True
+        curves.append(BoundaryCurve("circle", idx, centre=(0.0, 0.0, zk), normal=(0.0, 0.0, 1.0), radius=rk))
+    return Base(QuadMesh(vertices, faces, fixed), tuple(curves))
+
+
+def catenoid(radius: float, separation: float, around: int, along: int) -> Base:
+    """Two coaxial rings (radius, z = -h/2 and +h/2) joined by a cylinder of quads, both fixed."""
+    return coaxial_rings([(-separation / 2.0, radius), (separation / 2.0, radius)], around, along)
+
+
+def from_obj(data: bytes) -> Base:
+    """A user's quad OBJ; naked edges are fixed and kept exactly as polylines (corners pinned)."""
+    mesh = read_obj(data)
+    loops = boundary_loops(mesh.faces)
+    fixed = mesh.fixed.copy()
+    curves = []
+    for loop in loops:
+        fixed[loop] = True
+        curves.append(BoundaryCurve("polyline", loop, points=mesh.vertices[loop], corners=loop))
+    return Base(QuadMesh(mesh.vertices, mesh.faces, fixed), tuple(curves))
+
+
+def _polyhedron_node(
+    corners: np.ndarray, polygons: np.ndarray, outer_scale: float, inner_scale: float, boundary: str
+) -> Base:
+    """Each polygon of a convex polyhedron scaled about its centre (fixed, open) and joined by
+    one ring of quads to the same polygon of a copy shrunk about the origin.
+
+    Inner vertices get valence 2 x (polygons per corner), boundary vertices valence 2; with
+    ``boundary="circle"`` the outer polygons are put on their circumcircles, which become the
+    exact boundary curves.
+    """
+    if not 0.0 < inner_scale < 1.0 or not 0.0 < outer_scale < 1.0:
+        raise ValueError("outer_scale and inner_scale must be in (0, 1)")
+    if boundary not in ("polygon", "circle"):
+        raise ValueError("boundary must be 'polygon' or 'circle'")
+    nc = len(corners)
+    inner = inner_scale * corners
+    verts = [inner]
+    faces, curves = [], []
+    fixed = [np.zeros(nc, bool)]
+    start = nc
+    for poly in polygons:
+        k = len(poly)
+        p = corners[poly]
+        c = p.mean(axis=0)
+        if np.cross(p[1] - p[0], p[2] - p[0]) @ c < 0:
+            poly, p = poly[::-1], p[::-1]
+        outer = c + outer_scale * (p - c)
+        if boundary == "circle":
+            rad = np.linalg.norm(outer - c, axis=1).mean()
+            d = outer - c
+            outer = c + rad * d / np.linalg.norm(d, axis=1, keepdims=True)
+        idx = start + np.arange(k)
+        verts.append(outer)
+        fixed.append(np.ones(k, bool))
+        nxt = np.roll(np.arange(k), -1)
+        faces.append(np.stack([idx[nxt], idx, poly, poly[nxt]], axis=1))
+        normal = c / np.linalg.norm(c)
+        if boundary == "circle":
+            curves.append(BoundaryCurve("circle", idx, centre=c, normal=normal, radius=rad))
+        else:
+            curves.append(BoundaryCurve("polyline", idx, points=outer, corners=idx))
+        start += k
+    mesh = QuadMesh(np.concatenate(verts), np.concatenate(faces), np.concatenate(fixed))
+    return Base(mesh, tuple(curves))
+
+
+def four_leg_node(size: float = 1000.0, outer_scale: float = 0.6, inner_scale: float = 0.25,
+                  boundary: str = "polygon") -> Base:
+    """The paper's Figure 2 node: a tetrahedron's faces, scaled down and open, each joined by
+    three quads to a small central tetrahedron (12 quads; inner valence 6, boundary 2).
+
+    ``size`` is the circumradius of the tetrahedron.
+    """
+    corners = size / np.sqrt(3.0) * np.array([[1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]], float)
+    polygons = np.array([[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]])
+    return _polyhedron_node(corners, polygons, outer_scale, inner_scale, boundary)
+
+
+def six_leg_node(size: float = 1000.0, outer_scale: float = 0.6, inner_scale: float = 0.3,
+                 boundary: str = "circle") -> Base:
+    """Schwarz P unit: a cube's six faces, scaled down and open, each joined by four quads to a
+    small central cube (24 quads; inner valence 6, boundary 2). ``size`` is the cube edge."""
+    h = size / 2.0
+    corners = h * np.array(
+        [[-1, -1, -1], [1, -1, -1], [1, 1, -1], [-1, 1, -1], [-1, -1, 1], [1, -1, 1], [1, 1, 1], [-1, 1, 1]],
+        float,
+    )
+    polygons = np.array(
+        [[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [2, 3, 7, 6], [1, 2, 6, 5], [0, 4, 7, 3]]
+    )
+    return _polyhedron_node(corners, polygons, outer_scale, inner_scale, boundary)
