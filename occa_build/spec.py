@@ -1,0 +1,264 @@
+"""The project file: pydantic models of every section. Units are millimetres throughout.
+
+The JSON Schema of :class:`Project` (``occa-build schema``) is the user reference: every field
+has a default and a description. Loading with located errors lives in :mod:`occa_build.load`.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from typing import Any
+
+from pathlib import Path
+
+from pydantic import (AfterValidator, BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationInfo,
+                      model_validator)
+
+def _inside_project(value: str, info: ValidationInfo) -> str:
+    """Paths are relative to the project file and stay in its folder unless the user allows more."""
+    ctx = info.context or {}
+    folder = ctx.get("folder")
+    if folder is None or ctx.get("allow_outside"):
+        return value
+    root = Path(folder).resolve()
+    target = (root / value).resolve()
+    if Path(value).is_absolute() or not target.is_relative_to(root):
+        raise ValueError(
+            f"{value!r} is outside the project folder {root}; move it there or pass --allow-outside"
+        )
+    return value
+
+
+ProjectPath = Annotated[str, Field(min_length=1), AfterValidator(_inside_project)]
+
+PositiveMM = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+NonNegMM = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+
+
+class Section(BaseModel):
+    """A table of the project file: unknown keys are errors, values are immutable."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+class ProjectInfo(Section):
+    name: str = Field(
+        "project",
+        min_length=1,
+        max_length=100,
+        description="Project name; names the build folder (build/<name>/) and appears in the guide. "
+        "Defaults to the project file's name without '.toml'.",
+    )
+    title: str = Field("", max_length=200, description="Title printed on the guide cover.")
+    author: str = Field("", max_length=200, description="Designer or lab, printed on the guide cover.")
+
+
+class Catenoid(Section):
+    """Two coaxial rings joined by a film; the classic minimal surface with an analytic answer."""
+
+    kind: Literal["catenoid"] = Field("catenoid", description="Two coaxial rings.")
+    radius: PositiveMM = Field(150.0, description="Ring radius R, mm.")
+    separation: PositiveMM = Field(
+        150.0, description="Distance h between the ring planes, mm. A film exists only for h/R < 1.3255."
+    )
+    around: int = Field(32, ge=3, le=100_000, description="Quads around the axis (ring direction).")
+    along: int = Field(8, ge=1, le=100_000, description="Quads from ring to ring.")
+
+    def base_faces(self) -> int:
+        return self.around * self.along
+
+
+def _kind(value: Any) -> str:
+    """The topology kind; 'catenoid' when the table does not say."""
+    return value.get("kind", "catenoid") if isinstance(value, dict) else getattr(value, "kind", "")
+
+
+Topology = Annotated[
+    Annotated[Catenoid, Tag("catenoid")],
+    Discriminator(_kind),
+]
+
+
+class Subdivision(Section):
+    steps: list[Literal["catmull-clark", "refine-strips"]] = Field(
+        default_factory=list,
+        max_length=8,
+        description="Subdivision steps in order: 'catmull-clark' splits each quad in four (boundary "
+        "creased, rings kept exact), 'refine-strips' splits each quad in two along the strips.",
+    )
+
+
+class Relax(Section):
+    method: Literal["minimal", "springs", "none"] = Field(
+        "minimal",
+        description="'minimal': true area minimisation with the boundary fixed; 'springs': zero-length "
+        "springs as in Kangaroo (not minimal except on conformal grids); 'none': keep the base mesh.",
+    )
+    tolerance: PositiveMM = Field(
+        1e-6, description="Stop when the scale-free mean-curvature residual max |H|·L falls below this."
+    )
+    max_iterations: int = Field(200, ge=1, le=100_000, description="Upper bound on solver iterations.")
+    tangential: NonNegMM = Field(
+        0.5, description="Weight of tangential regularisation that keeps quads fair for strips (0 = none)."
+    )
+
+
+class Strips(Section):
+    inner: Literal["rings", "edges-0-2", "edges-1-3"] = Field(
+        "rings",
+        description="Which strip family is the inner (black) layer: 'rings' = the strips that close "
+        "around branches; or the family crossing edges 0/2 or 1/3 of each face.",
+    )
+    gap: NonNegMM = Field(2.0, description="Gap between neighbouring strips of one colour, mm.")
+    allow_discontinuous: bool = Field(
+        False, description="Accept odd-valence vertices (strips break there) instead of stopping."
+    )
+
+
+class Material(Section):
+    name: str = Field(
+        "PVC",
+        description="Catalogue name (PVC, PP, PETG, plywood, ...) or your own name with density given.",
+    )
+    thickness: PositiveMM = Field(3.0, description="Sheet thickness t, mm; layers sit at ±t/2.")
+    density: float | None = Field(
+        None, gt=0, description="Density in kg/m³; taken from the catalogue when omitted."
+    )
+    inner_colour: str = Field("black", description="Colour of the inner strips' sheets.")
+    outer_colour: str = Field("white", description="Colour of the outer strips' sheets.")
+
+
+class Cutter(Section):
+    kind: Literal["laser", "knife", "router"] = Field(
+        "knife",
+        description="'laser' (kerf), 'knife' (digital drag/oscillating knife, no kerf) or 'router' "
+        "(tool radius in inner corners, small holes as drill points).",
+    )
+    kerf: NonNegMM = Field(0.0, description="Width of material the cut removes, mm (laser ≈ 0.15-0.3).")
+    tool_diameter: PositiveMM = Field(3.0, description="Router bit diameter, mm.")
+    min_hole: PositiveMM = Field(2.0, description="Smallest hole the cutter can make, mm.")
+    cut_speed: PositiveMM = Field(50.0, description="Cutting speed, mm/s (for machine-time estimates).")
+    engrave_speed: PositiveMM = Field(150.0, description="Engraving/scoring speed, mm/s.")
+    fume_extraction_rated: bool = Field(
+        False,
+        description="Set true only if your laser has fume extraction rated for chlorinated plastics; "
+        "otherwise PVC on a laser is refused.",
+    )
+
+
+class Sheet(Section):
+    width: PositiveMM = Field(1000.0, description="Sheet (or cutter bay) width, mm.")
+    height: PositiveMM = Field(1600.0, description="Sheet (or cutter bay) height, mm.")
+    margin: NonNegMM = Field(10.0, description="Border left free around the sheet edge, mm.")
+    spacing: NonNegMM = Field(5.0, description="Minimum distance between parts, mm (kerf is added).")
+    rotation: Literal["free", "steps", "locked"] = Field(
+        "steps",
+        description="Part rotations allowed when nesting: any angle, multiples of rotation_step, or "
+        "only 0/180 degrees (grain). Parts are never mirrored.",
+    )
+    rotation_step: float = Field(15.0, gt=0, le=180, description="Rotation step in degrees for 'steps'.")
+    time_budget: float = Field(30.0, gt=0, le=3600, description="Seconds the nester may spend.")
+
+
+class Rivets(Section):
+    diameter: PositiveMM = Field(4.1, description="Rivet hole diameter, mm.")
+    edge_clearance: NonNegMM = Field(
+        3.0, description="Minimum material between a hole's edge and the strip edge, mm."
+    )
+    spares: float = Field(0.1, ge=0, le=5, description="Extra rivets to order, as a fraction of the total.")
+
+
+class Tags(Section):
+    inner_prefix: str = Field("B", pattern=r"^[A-Za-z]{1,3}$", description="Tag prefix of inner strips.")
+    outer_prefix: str = Field("W", pattern=r"^[A-Za-z]{1,3}$", description="Tag prefix of outer strips.")
+    text_height: PositiveMM = Field(6.0, description="Engraved tag text height, mm.")
+    engrave: bool = Field(True, description="Engrave tags and hole numbers on the parts.")
+
+
+class Assembly(Section):
+    groups: int = Field(4, ge=1, le=100, description="Pre-assembly groups (built in the lab, joined on site).")
+    hanging_points: int = Field(4, ge=1, le=64, description="Suspension points to propose.")
+    box: tuple[PositiveMM, PositiveMM, PositiveMM] = Field(
+        (2000.0, 1200.0, 1000.0), description="Transport box length, width, height, mm."
+    )
+    paper: Literal["A4", "A3"] = Field("A4", description="Paper size of the printed guide.")
+
+
+class Outputs(Section):
+    model: bool = Field(True, description="Write model/surface.obj and model/surface.glb.")
+    cut_formats: list[Literal["dxf", "svg", "png"]] = Field(
+        default_factory=lambda: ["dxf", "svg", "png"], description="Cut-file formats per sheet."
+    )
+    guide_formats: list[Literal["html", "pdf"]] = Field(
+        default_factory=lambda: ["html", "pdf"], description="Assembly guide formats."
+    )
+
+
+class Board(Section):
+    squares_x: int = Field(7, ge=3, le=50, description="ChArUco squares along x.")
+    squares_y: int = Field(5, ge=3, le=50, description="ChArUco squares along y.")
+    square: PositiveMM = Field(30.0, description="Square side, mm (measure the print).")
+    marker: PositiveMM = Field(22.0, description="Marker side, mm.")
+    dictionary: str = Field("DICT_5X5_100", description="ArUco dictionary name.")
+
+    @model_validator(mode="after")
+    def _marker_fits(self) -> "Board":
+        if self.marker >= self.square:
+            raise ValueError("marker: must be smaller than square")
+        return self
+
+
+class Capture(Section):
+    board: Board = Field(default_factory=Board, description="The ChArUco board lying in the photos.")
+    calibration: ProjectPath | None = Field(
+        None, description="Saved camera calibration (JSON), relative to the project file."
+    )
+
+
+class Limits(Section):
+    max_faces: int = Field(
+        2_000_000, ge=1, le=50_000_000, description="Largest quad count any stage may create."
+    )
+    max_image_pixels: int = Field(
+        60_000_000, ge=1, le=1_000_000_000, description="Largest photo (width × height) capture decodes."
+    )
+    max_variants: int = Field(64, ge=1, le=10_000, description="Largest number of sweep variants.")
+
+
+class Project(Section):
+    """An occa-build project file."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, title="occa-build project")
+
+    project: ProjectInfo = Field(default_factory=ProjectInfo, description="Name and credits.")
+    topology: Topology = Field(default_factory=Catenoid, description="The base quad mesh to start from.")
+    subdivision: Subdivision = Field(default_factory=Subdivision, description="How the base mesh is refined.")
+    relax: Relax = Field(default_factory=Relax, description="Form-finding.")
+    strips: Strips = Field(default_factory=Strips, description="U/V strips and their layers.")
+    material: Material = Field(default_factory=Material, description="Sheet material.")
+    cutter: Cutter = Field(default_factory=Cutter, description="The cutting machine.")
+    sheet: Sheet = Field(default_factory=Sheet, description="Sheets and nesting.")
+    rivets: Rivets = Field(default_factory=Rivets, description="Rivet holes.")
+    tags: Tags = Field(default_factory=Tags, description="Part labels.")
+    assembly: Assembly = Field(default_factory=Assembly, description="Groups, order, suspension, guide.")
+    outputs: Outputs = Field(default_factory=Outputs, description="Which files the build writes.")
+    capture: Capture = Field(default_factory=Capture, description="Boundary rings from photos.")
+    limits: Limits = Field(default_factory=Limits, description="Budgets checked before allocation.")
+
+    @model_validator(mode="after")
+    def _budgets(self) -> "Project":
+        base = self.topology.base_faces()
+        if base > self.limits.max_faces:
+            raise ValueError(
+                f"topology: makes {base:,} quads, over limits.max_faces = {self.limits.max_faces:,}"
+            )
+        faces = base
+        for step in self.subdivision.steps:
+            faces *= 4 if step == "catmull-clark" else 2
+        if faces > self.limits.max_faces:
+            raise ValueError(
+                f"subdivision.steps: would make {faces:,} quads, over limits.max_faces = "
+                f"{self.limits.max_faces:,}; remove a step or raise the limit"
+            )
+        return self
