@@ -1,0 +1,235 @@
+"""``occa-build``: the command line. Thin: it parses flags and calls the driver and engine."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from occa_build import __version__
+from occa_build.errors import UserError
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="occa-build",
+        description="Build minimal-surface strip installations from one TOML project file.",
+    )
+    ap.add_argument("--version", action="version", version=f"occa-build {__version__}")
+    ap.add_argument("--debug", action="store_true", help="show tracebacks of internal errors")
+    ap.add_argument("-q", "--quiet", action="store_true", help="print only errors")
+    sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def project_cmd(name: str, help_: str) -> argparse.ArgumentParser:
+        p = sub.add_parser(name, help=help_, description=help_)
+        p.add_argument("project", type=Path, help="project file (.toml)")
+        p.add_argument("--allow-outside", action="store_true",
+                       help="let paths in the project file point outside its folder")
+        return p
+
+    def cache_flag(p: argparse.ArgumentParser) -> None:
+        p.add_argument("--cache", metavar="DIR", help="cache folder (default: $OCCA_BUILD_CACHE, "
+                       "else .occa-cache/ beside the project file)")
+
+    b = project_cmd("build", "build every output of a project")
+    b.add_argument("--out", type=Path, metavar="DIR", help="output folder (default: build/<project name>/)")
+    cache_flag(b)
+    b.add_argument("--jobs", "-j", type=int, default=1, metavar="N", help="run independent tasks in N processes")
+
+    project_cmd("validate", "check a project file and print a summary")
+
+    g = project_cmd("graph", "print the task graph")
+    g.add_argument("--dot", action="store_true", help="Graphviz DOT instead of text")
+
+    e = project_cmd("explain", "for each task: cached, or why it will run")
+    cache_flag(e)
+
+    sub.add_parser("schema", help="print the JSON Schema of project files",
+                   description="Print the JSON Schema of project files (for editor completion).")
+
+    c = sub.add_parser("cache", help="inspect and maintain a cache folder")
+    csub = c.add_subparsers(dest="cache_command", required=True, metavar="ACTION")
+    v = csub.add_parser("verify", help="re-hash every entry; --repair quarantines bad ones")
+    v.add_argument("--repair", action="store_true")
+    gc = csub.add_parser("gc", help="drop unused entries and orphaned blobs")
+    gc.add_argument("--max-age", type=float, default=30.0, metavar="DAYS",
+                    help="keep entries used within DAYS (default 30) and each project's last build")
+    for p in (v, gc):
+        p.add_argument("cache", type=Path, metavar="DIR", nargs="?", help="cache folder (default: $OCCA_BUILD_CACHE "
+                       "or ./.occa-cache)")
+    return ap
+
+
+def _say(args: argparse.Namespace, text: str) -> None:
+    if not args.quiet:
+        print(text)
+
+
+def _warn(text: str) -> None:
+    print(f"warning: {text}", file=sys.stderr)
+
+
+def cmd_build(args: argparse.Namespace) -> int:
+    from occa_build import driver, tasks
+    from occa_build.engine.store import Store
+    from occa_build.load import load
+
+    if args.jobs < 1:
+        raise UserError(f"--jobs: expected a positive number, got {args.jobs}")
+    loaded = load(args.project, args.allow_outside)
+    graph = tasks.graph()
+    store = Store(driver.cache_dir(loaded.path, args.cache), warn=_warn)
+    out = args.out or driver.default_out(loaded)
+    with _progress(args, graph) as on_event:
+        built = driver.build_project(loaded, graph, store, out, jobs=args.jobs, on_event=on_event)
+    ran = built.result.ran()
+    _say(args, f"built {built.out} ({built.files} files): {len(ran)} ran, "
+               f"{len(built.result.records) - len(ran)} cached, {built.seconds:.2f} s")
+    return 0
+
+
+class _progress:
+    """A rich progress bar while tasks run, when stderr is a terminal and not --quiet."""
+
+    def __init__(self, args: argparse.Namespace, graph: Any):
+        self.enabled = not args.quiet and sys.stderr.isatty()
+        self.total = len(graph.order)
+        self.bar: Any = None
+
+    def __enter__(self):
+        if not self.enabled:
+            return None
+        from rich.console import Console
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+        self.bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                            TimeElapsedColumn(), console=Console(stderr=True), transient=True)
+        self.bar.start()
+        self.task = self.bar.add_task("building", total=self.total)
+
+        def on_event(kind: str, name: str, info: dict[str, Any]) -> None:
+            if kind == "start":
+                self.bar.update(self.task, description=f"running {name}")
+            elif kind == "done":
+                self.bar.advance(self.task)
+        return on_event
+
+    def __exit__(self, *exc: Any) -> None:
+        if self.bar is not None:
+            self.bar.stop()
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    from occa_build.load import load
+
+    spec = load(args.project, args.allow_outside).spec
+    t = spec.topology
+    _say(args, f"{args.project}: ok (project {spec.project.name!r}, topology {t.kind}, "
+               f"{t.base_faces():,} base quads, sheet {spec.sheet.width:g} x {spec.sheet.height:g} mm, "
+               f"{spec.material.name} {spec.material.thickness:g} mm on a {spec.cutter.kind})")
+    return 0
+
+
+def cmd_graph(args: argparse.Namespace) -> int:
+    from occa_build import tasks
+    from occa_build.load import load
+
+    load(args.project, args.allow_outside)
+    graph = tasks.graph()
+    if args.dot:
+        lines = ["digraph occa_build {", "  rankdir=LR;", "  node [shape=box];"]
+        for t in graph:
+            label = f"{t.name}\\nv{t.version}" + (f"\\n{', '.join(t.reads)}" if t.reads else "")
+            lines.append(f'  "{t.name}" [label="{label}"];')
+            lines += [f'  "{d}" -> "{t.name}";' for d in sorted(t.deps)]
+        print("\n".join(lines + ["}"]))
+        return 0
+    for t in graph:
+        print(f"{t.name} (v{t.version}): {t.doc}")
+        if t.deps:
+            print(f"    after: {', '.join(sorted(t.deps))}")
+        if t.reads:
+            print(f"    reads: {', '.join(t.reads)}")
+    return 0
+
+
+def cmd_explain(args: argparse.Namespace) -> int:
+    from occa_build import driver, tasks
+    from occa_build.engine.explain import explain
+    from occa_build.engine.store import Store
+    from occa_build.load import load
+
+    loaded = load(args.project, args.allow_outside)
+    store = Store(driver.cache_dir(loaded.path, args.cache), warn=_warn)
+    for ex in explain(tasks.graph(), loaded.spec, store, driver.scope_of(loaded.path)):
+        if ex.status == "cached":
+            print(f"{ex.name}: cached")
+        else:
+            print(f"{ex.name}: will run: {'; '.join(ex.reasons)}")
+    return 0
+
+
+def cmd_schema(args: argparse.Namespace) -> int:
+    import json
+
+    from occa_build.spec import Project
+
+    print(json.dumps(Project.model_json_schema(), indent=2, sort_keys=True, ensure_ascii=False))
+    return 0
+
+
+def cmd_cache(args: argparse.Namespace) -> int:
+    import os
+
+    from occa_build import driver
+    from occa_build.engine.store import Store
+
+    root = args.cache or Path(os.environ.get(driver.CACHE_ENV) or ".occa-cache")
+    if not root.is_dir():
+        raise UserError(f"{root}: no such cache folder")
+    store = Store(root, warn=_warn)
+    if args.cache_command == "verify":
+        problems = store.verify(repair=args.repair)
+        for p in problems:
+            print(p)
+        state = "repaired" if args.repair and problems else ("bad" if problems else "ok")
+        _say(args, f"{root}: {len(problems)} problem(s), {state}")
+        return 1 if problems and not args.repair else 0
+    removed = store.gc(max_age_days=args.max_age)
+    _say(args, f"{root}: removed {removed['entries']} entries, {removed['blobs']} blobs, "
+               f"{removed['temp']} temp files, {removed['quarantine']} quarantined")
+    return 0
+
+
+COMMANDS = {"build": cmd_build, "validate": cmd_validate, "graph": cmd_graph, "explain": cmd_explain,
+            "schema": cmd_schema, "cache": cmd_cache}
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        return COMMANDS[args.command](args)
+    except UserError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("interrupted: the cache and the previous build folder are intact", file=sys.stderr)
+        return 130
+    except Exception as exc:  # noqa: BLE001 - the one place internal errors are reported
+        from occa_build.engine.outputs import NotABuildFolder
+        from occa_build.engine.run import TaskFailed
+
+        cause = exc.cause if isinstance(exc, TaskFailed) else exc
+        if isinstance(cause, UserError):
+            print(f"error: {args.project.name}: {exc.task}: {cause}", file=sys.stderr)
+            return 2
+        if isinstance(exc, NotABuildFolder):
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        if args.debug:
+            raise
+        where = f" in task {exc.task}" if isinstance(exc, TaskFailed) else ""
+        print(f"internal error{where}: {type(cause).__name__}: {cause} (run with --debug for a traceback)",
+              file=sys.stderr)
+        return 1

@@ -1,0 +1,104 @@
+"""A build of one project: load, run the graph against the cache, write the build folder."""
+
+from __future__ import annotations
+
+import os
+import re
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from occa_build import __version__
+from occa_build.engine.canonical import digest, pretty_json
+from occa_build.engine.executors import make_executor
+from occa_build.engine.graph import Graph
+from occa_build.engine.run import BuildResult, Event, build, load_output
+from occa_build.engine.store import Store
+from occa_build.load import Loaded
+
+CACHE_ENV = "OCCA_BUILD_CACHE"
+
+
+def safe_name(text: str, fallback: str = "project") -> str:
+    """A file-name-safe form of a user string: no separators, no '..', no leading dot."""
+    name = re.sub(r"[^A-Za-z0-9._-]+", "-", text).strip(".-")
+    name = re.sub(r"\.{2,}", ".", name)[:64].strip(".-")
+    return name or fallback
+
+
+def cache_dir(project: Path, flag: str | None) -> Path:
+    """``--cache`` beats ``$OCCA_BUILD_CACHE`` beats ``.occa-cache/`` beside the project file."""
+    if flag:
+        return Path(flag)
+    if os.environ.get(CACHE_ENV):
+        return Path(os.environ[CACHE_ENV])
+    return project.parent / ".occa-cache"
+
+
+def scope_of(project: Path) -> str:
+    """Which project a cache's explain records belong to (its absolute path)."""
+    return digest(str(project.resolve()).encode())[3:19]
+
+
+def default_out(loaded: Loaded) -> Path:
+    return Path("build") / safe_name(loaded.spec.project.name)
+
+
+@dataclass(frozen=True)
+class Built:
+    out: Path
+    result: BuildResult
+    seconds: float
+    files: int
+
+
+def collect(store: Store, graph: Graph, result: BuildResult, loaded: Loaded) -> dict[str, bytes]:
+    """Every task's files plus report.json, merged; two tasks writing one path is a bug."""
+    files: dict[str, bytes] = {}
+    sections: dict[str, Any] = {}
+    for name in graph.order:
+        art = load_output(store, result, name)
+        for rel, payload in art.files.items():
+            if rel in files or rel == "report.json":
+                raise RuntimeError(f"two tasks write {rel}")
+            files[rel] = payload
+        for section, value in art.report.items():
+            if section in sections:
+                raise RuntimeError(f"two tasks report section {section!r}")
+            sections[section] = value
+    report = {
+        "tool": {"name": "occa-build", "version": __version__},
+        "project": {"name": loaded.spec.project.name, "file": loaded.path.name},
+        **sections,
+        "tasks": {
+            r.name: {"status": r.status, "seconds": round(r.seconds, 4),
+                     "compute_seconds": round(r.compute_seconds, 4), "key": r.key, "output": r.output}
+            for r in result.records.values()
+        },
+    }
+    files["report.json"] = pretty_json(report)
+    return files
+
+
+def build_project(
+    loaded: Loaded,
+    graph: Graph,
+    store: Store,
+    out: Path,
+    jobs: int = 1,
+    on_event: Event | None = None,
+) -> Built:
+    from occa_build.engine.outputs import write_tree
+
+    t0 = time.perf_counter()
+    executor = make_executor(jobs)
+    try:
+        with store.shared():
+            result = build(graph, loaded.spec, store, executor, scope=scope_of(loaded.path),
+                           on_event=on_event, read=graph.order)
+            files = collect(store, graph, result, loaded)
+    finally:
+        executor.close()
+    write_tree(out, files)
+    return Built(out, result, time.perf_counter() - t0, len(files))
