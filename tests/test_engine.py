@@ -1,0 +1,283 @@
+"""The task graph and the cache: hits, misses, early cutoff, minimal re-runs, crashes, corruption."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import toygraph
+from occa_build.engine import artifact as art
+from occa_build.engine.explain import explain
+from occa_build.engine.executors import PoolExecutor
+from occa_build.engine.graph import Graph, SpecView, Task, UndeclaredRead
+from occa_build.engine.run import TaskFailed, build
+from occa_build.engine.store import Store
+from occa_build.spec import Project
+
+
+def spec(**sections) -> Project:
+    return Project.model_validate(sections)
+
+
+def statuses(result) -> dict[str, str]:
+    return {n: r.status for n, r in result.records.items()}
+
+
+def ran(result) -> set[str]:
+    return set(result.ran())
+
+
+@pytest.fixture
+def store(tmp_path: Path) -> Store:
+    return Store(tmp_path / "cache")
+
+
+def test_cold_build_runs_everything_then_all_hits(store):
+    g = toygraph.graph()
+    assert ran(build(g, spec(), store)) == set(g.order)
+    again = build(g, spec(), store)
+    assert ran(again) == set()
+    assert set(statuses(again).values()) == {"cached"}
+
+
+def test_sheet_change_reruns_only_readers_and_dependants(store):
+    g = toygraph.graph()
+    first = build(g, spec(), store)
+    second = build(g, spec(sheet={"width": 1500}), store)
+    expected = {"nest"} | g.dependants("nest")
+    assert ran(second) == expected == {"nest", "cut"}
+    for name in set(g.order) - expected:
+        assert second.records[name].key == first.records[name].key
+
+
+def test_early_cutoff_stops_at_identical_bytes(store):
+    g = toygraph.graph()
+    build(g, spec(topology={"separation": 150}), store)
+    second = build(g, spec(topology={"separation": 160}), store)
+    assert ran(second) == {"coarse"}  # 1.5 and 1.6 round to the same value: guide is not re-run
+    third = build(g, spec(topology={"separation": 260}), store)
+    assert ran(third) == {"coarse", "guide"}
+
+
+def test_code_version_bump_reruns_task_and_changed_dependants(store):
+    build(toygraph.graph(), spec(), store)
+    result = build(toygraph.graph(version=2), spec(), store)
+    assert ran(result) == {"nest"}  # same output bytes: cut is cut off
+
+
+def test_explain_names_the_changed_field_and_version(store):
+    scope = "s"
+    build(toygraph.graph(), spec(), store, scope=scope)
+    ex = {e.name: e for e in explain(toygraph.graph(version=3), spec(sheet={"width": 1500}), store, scope)}
+    assert ex["geo"].status == "cached"
+    assert "sheet.width 1000.0 -> 1500.0" in ex["nest"].reasons
+    assert "code version 1 -> 3" in ex["nest"].reasons
+    assert ex["cut"].reasons == ("upstream nest will re-run",)
+    assert ex["guide"].status == "cached"
+
+
+def test_explain_upstream_changed_when_upstream_already_rebuilt(store):
+    build(toygraph.graph(), spec(), store, scope="s")
+    g = toygraph.graph()
+    build(g.upto(["geo"]), spec(topology={"radius": 99}), store)  # geo rebuilt, nothing else
+    ex = {e.name: e for e in explain(g, spec(topology={"radius": 99}), store, "s")}
+    assert ex["geo"].status == "cached"
+    assert ex["nest"].reasons == ("upstream geo changed",)
+
+
+def test_spec_view_rejects_undeclared_reads():
+    view = SpecView(spec(), ["sheet.width", "topology"])
+    assert view.sheet.width == 1000.0
+    assert view.topology.radius == 150.0
+    with pytest.raises(UndeclaredRead, match="sheet.height"):
+        view.sheet.height
+    with pytest.raises(UndeclaredRead, match="material"):
+        view.material
+    assert view.reads == {"sheet.width", "topology"}
+
+
+def test_task_reading_undeclared_field_fails_the_build(store):
+    g = Graph.of([Task("sneaky", toygraph.sneaky, 1, reads=("sheet.height",))])
+    with pytest.raises(TaskFailed, match="sheet.width"):
+        build(g, spec(), store)
+    assert list(store.actions()) == []
+
+
+def test_keys_ignore_undeclared_fields(store):
+    g = toygraph.graph()
+    a = build(g, spec(), store)
+    b = build(g, spec(material={"name": "PETG"}, rivets={"diameter": 5}), store)
+    assert ran(b) == set()
+    assert [r.key for r in a.records.values()] == [r.key for r in b.records.values()]
+
+
+def test_corrupted_blob_is_detected_and_rebuilt(store):
+    g = toygraph.graph()
+    first = build(g, spec(), store)
+    blob = store._blob_path(first.records["nest"].output)
+    blob.chmod(0o644)
+    blob.write_bytes(blob.read_bytes()[:-1] + b"X")  # same size, wrong content
+    warnings = []
+    store.warn = warnings.append
+    assert ran(build(g, spec(), store)) == set()  # nobody reads the blob: size check only
+    second = build(g, spec(), store, read=["nest"])  # read back: re-hashed, rejected, rebuilt
+    assert ran(second) == {"nest"}
+    assert second.payloads["nest"] == store.get_blob(first.records["nest"].output)
+    assert store.verify() == []
+    assert any("does not match its digest" in w for w in warnings)
+    assert list((store.root / "quarantine").iterdir())
+
+
+def test_corrupted_upstream_read_by_a_worker_is_rebuilt(store):
+    g = toygraph.graph()
+    first = build(g, spec(), store)
+    blob = store._blob_path(first.records["nest"].output)
+    blob.chmod(0o644)
+    blob.write_bytes(blob.read_bytes()[:-1] + b"X")
+    entry = store._action_path(first.records["cut"].key)
+    entry.unlink()  # cut must run and read nest's damaged bytes
+    second = build(g, spec(), store)
+    assert {"nest", "cut"} <= ran(second)
+    assert second.records["cut"].output == first.records["cut"].output
+    assert store.verify() == []
+
+
+def test_corrupted_action_entry_is_quarantined_and_rebuilt(store):
+    g = toygraph.graph()
+    first = build(g, spec(), store)
+    entry = store._action_path(first.records["geo"].key)
+    entry.write_text("{not json")
+    second = build(g, spec(), store)
+    assert "geo" in ran(second)
+    assert second.records["geo"].output == first.records["geo"].output
+    assert store.verify() == []
+
+
+def test_truncated_blob_is_a_miss(store):
+    g = toygraph.graph()
+    first = build(g, spec(), store)
+    blob = store._blob_path(first.records["guide"].output)
+    blob.chmod(0o644)
+    blob.write_bytes(b"")
+    assert store.verify() != []
+    second = build(g, spec(), store)
+    assert "guide" in ran(second)
+    assert store.verify() == []
+
+
+def test_verify_repair_quarantines(store):
+    first = build(toygraph.graph(), spec(), store)
+    blob = store._blob_path(first.records["geo"].output)
+    blob.chmod(0o644)
+    blob.write_bytes(b"garbage!")
+    assert len(store.verify()) >= 1
+    store.verify(repair=True)
+    assert store.verify() == []
+
+
+def test_failed_write_leaves_no_entry(store, monkeypatch):
+    real = os.replace
+    calls = {"n": 0}
+
+    def flaky(src, dst):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise OSError("disk full")
+        return real(src, dst)
+
+    monkeypatch.setattr(os, "replace", flaky)
+    with pytest.raises(OSError):
+        build(toygraph.graph(), spec(), store)
+    monkeypatch.setattr(os, "replace", real)
+    assert store.verify() == []
+    assert list((store.root / "tmp").iterdir()) == []
+    assert ran(build(toygraph.graph(), spec(), store))  # completes
+
+
+def test_sigkill_mid_task_leaves_a_valid_cache(tmp_path):
+    started = tmp_path / "started"
+    script = (
+        "import toygraph; from occa_build.engine.run import build; from occa_build.engine.store import Store;"
+        "from occa_build.spec import Project;"
+        f"build(toygraph.graph(with_slow=True), Project(), Store({str(tmp_path / 'cache')!r}))"
+    )
+    env = {**os.environ, "PYTHONPATH": str(Path(toygraph.__file__).parent), "TOY_SLEEP": "60",
+           "TOY_STARTED": str(started)}
+    proc = subprocess.Popen([sys.executable, "-c", script], env=env)
+    deadline = time.time() + 60
+    while not started.exists() and time.time() < deadline:
+        time.sleep(0.05)
+    assert started.exists()
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    store = Store(tmp_path / "cache")
+    assert store.verify() == []
+    os.environ.pop("TOY_SLEEP", None)
+    result = build(toygraph.graph(with_slow=True), Project(), store)
+    assert result.records["slow"].status == "ran"
+    assert result.records["geo"].status == "cached"  # finished before the kill
+    assert store.verify() == []
+
+
+def test_process_pool_gives_the_same_outputs(tmp_path):
+    serial = build(toygraph.graph(), spec(), Store(tmp_path / "a"))
+    pool = PoolExecutor(2)
+    try:
+        parallel = build(toygraph.graph(), spec(), Store(tmp_path / "b"), executor=pool)
+    finally:
+        pool.close()
+    assert {n: r.output for n, r in serial.records.items()} == {n: r.output for n, r in parallel.records.items()}
+    assert ran(parallel) == set(toygraph.graph().order)
+
+
+def test_process_pool_reports_task_failure(tmp_path):
+    g = Graph.of([Task("sneaky", toygraph.sneaky, 1, reads=("sheet.height",))])
+    pool = PoolExecutor(2)
+    try:
+        with pytest.raises(TaskFailed, match="sheet.width"):
+            build(g, spec(), Store(tmp_path / "c"), executor=pool)
+    finally:
+        pool.close()
+
+
+def test_graph_rejects_cycles_and_unknown_deps():
+    with pytest.raises(ValueError, match="cycle"):
+        Graph.of([Task("a", toygraph.geo, 1, deps=("b",)), Task("b", toygraph.geo, 1, deps=("a",))])
+    with pytest.raises(ValueError, match="unknown task"):
+        Graph.of([Task("a", toygraph.geo, 1, deps=("zzz",))])
+
+
+def test_gc_keeps_the_last_build_and_drops_orphans(store):
+    g = toygraph.graph()
+    build(g, spec(sheet={"width": 1200}), store)  # an older variant: not any project's last build
+    build(g, spec(), store, scope="p")
+    before = len(list(store.actions()))
+    removed = store.gc(max_age_days=0)
+    assert removed["entries"] == before - len(g.order)
+    assert ran(build(g, spec(), store)) == set()
+    assert store.verify() == []
+
+
+def test_artifact_bytes_are_deterministic_and_pickle_free():
+    import numpy as np
+
+    a = art.Artifact(data={"b": 1, "a": [1.5, "x"]}, arrays={"v": np.arange(6.0).reshape(2, 3)},
+                     files={"model/x.obj": b"v 0 0 0\n"}, report={"r": {"n": 2}})
+    b = art.Artifact(data={"a": [1.5, "x"], "b": 1}, arrays={"v": np.arange(6.0).reshape(2, 3)},
+                     files={"model/x.obj": b"v 0 0 0\n"}, report={"r": {"n": 2}})
+    assert art.dumps(a) == art.dumps(b)
+    back = art.loads(art.dumps(a))
+    assert back.data == a.data and back.files == a.files and back.report == a.report
+    assert np.array_equal(back.arrays["v"], a.arrays["v"])
+    with pytest.raises(TypeError):
+        art.dumps(art.Artifact(arrays={"o": np.array([object()])}))
+    for bad in ("../x", "/etc/passwd", "a/../../b", "a\\b", ""):
+        with pytest.raises(ValueError):
+            art.dumps(art.Artifact(files={bad: b""}))
