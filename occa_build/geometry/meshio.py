@@ -25,7 +25,43 @@ def read_obj(data: bytes) -> QuadMesh:
     repeated corners, edges shared by more than two faces and inconsistently oriented faces.
     """
     lines = data.decode("utf-8", errors="replace").splitlines()
-    lines = [ln.split("#", 1)[0] if "#" in ln else ln for ln in lines]
+    lines = [ln.split("#", 1)[0].strip() if "#" in ln else ln.strip() for ln in lines]
+    fast = _parse_fast(lines)
+    if fast is not None:
+        verts, faces, face_line = fast
+    else:
+        verts, faces, face_line = _parse_rows(lines)
+    if not len(faces):
+        raise ValueError("OBJ has no faces")
+    srt = np.sort(faces, axis=1)
+    rep = (srt[:, 1:] == srt[:, :-1]).any(axis=1)
+    if rep.any():
+        n_face = int(np.flatnonzero(rep)[0])
+        raise ValueError(f"line {face_line[n_face]}: face {n_face} repeats a vertex")
+    _check_obj_manifold(faces, face_line)
+    return QuadMesh(verts, faces)
+
+
+def _parse_fast(lines: list[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """Bulk parse with numpy; None whenever anything is unusual (then the checked path runs)."""
+    v_at = [k for k, ln in enumerate(lines) if ln[:2] == "v "]
+    f_at = [k for k, ln in enumerate(lines) if ln[:2] == "f "]
+    if not f_at or any("/" in lines[k] for k in f_at):
+        return None
+    try:
+        verts = np.loadtxt([lines[k][2:] for k in v_at], dtype=np.float64, ndmin=2)
+        faces = np.loadtxt([lines[k][2:] for k in f_at], dtype=np.int64, ndmin=2)
+    except ValueError:
+        return None
+    if verts.shape[1] != 3 or faces.shape[1] != 4 or faces.min() < 1 or faces.max() > len(verts):
+        return None
+    if v_at and f_at and v_at[-1] > f_at[0]:
+        return None
+    return verts, faces - 1, np.asarray(f_at, np.int64) + 1
+
+
+def _parse_rows(lines: list[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Line-by-line parse that names the offending line on any error."""
     rows = [ln.split() for ln in lines]
     v_at = [k for k, r in enumerate(rows) if r and r[0] == "v"]
     f_at = [k for k, r in enumerate(rows) if r and r[0] == "f"]
@@ -59,17 +95,7 @@ def read_obj(data: bytes) -> QuadMesh:
     if out.any():
         n_face = int(np.flatnonzero(out.any(axis=1))[0])
         raise ValueError(f"line {f_line[n_face] + 1}: face {n_face} refers to a vertex not defined before it")
-    srt = np.sort(idx, axis=1)
-    rep = (srt[:, 1:] == srt[:, :-1]).any(axis=1)
-    if rep.any():
-        n_face = int(np.flatnonzero(rep)[0])
-        raise ValueError(f"line {f_line[n_face] + 1}: face {n_face} repeats a vertex")
-    faces = idx
-    face_line = f_line + 1
-    if not len(faces):
-        raise ValueError("OBJ has no faces")
-    _check_obj_manifold(faces, face_line)
-    return QuadMesh(verts, faces)
+    return verts, idx, f_line + 1
 
 
 def _floats(tokens: list[str]) -> bool:

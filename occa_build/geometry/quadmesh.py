@@ -170,3 +170,46 @@ def check_manifold(faces: np.ndarray) -> None:
             f"edge {a}-{b} runs the same way in faces {int(order[same[0]]) // 4} and {h // 4}: "
             "faces must be consistently oriented"
         )
+
+
+def strips(faces: np.ndarray, crossing: int) -> list[tuple[np.ndarray, bool]]:
+    """Quad strips that cross edges ``crossing`` and ``crossing + 2`` of each face, in order.
+
+    ``crossing = 0`` gives the outer (V) strips, ``1`` the inner (U) ring strips. Each strip is
+    ``(face indices, closed)``; open strips start at a boundary edge. Every face lies on
+    exactly one strip of each family.
+    """
+    faces = np.asarray(faces, np.int64)
+    adj = face_adjacency(faces)
+    he = half_edges(faces).reshape(-1, 4, 2)
+    seen = np.zeros(len(faces), bool)
+    out: list[tuple[np.ndarray, bool]] = []
+
+    def entry(g: int, f: int, e: int) -> int:
+        a, b = he[f, e]
+        return int(np.flatnonzero((he[g, :, 0] == b) & (he[g, :, 1] == a))[0])
+
+    def walk(f: int, exit_edge: int) -> tuple[list[int], bool]:
+        seq, e, start = [], exit_edge, f
+        while True:
+            g = int(adj[f, e])
+            if g < 0:
+                return seq, False
+            if g == start or seen[g]:
+                return seq, True
+            k = entry(g, f, e)
+            seq.append(g)
+            f, e = g, (k + 2) % 4
+
+    for f in range(len(faces)):
+        if seen[f]:
+            continue
+        fwd, closed = walk(f, crossing + 2)
+        seq = [f] + fwd
+        if not closed:
+            back, _ = walk(f, crossing)
+            seq = back[::-1] + seq
+        idx = np.asarray(seq, np.int64)
+        seen[idx] = True
+        out.append((idx, closed))
+    return out

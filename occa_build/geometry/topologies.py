@@ -141,3 +141,73 @@ def six_leg_node(size: float = 1000.0, outer_scale: float = 0.6, inner_scale: fl
         [[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [2, 3, 7, 6], [1, 2, 6, 5], [0, 4, 7, 3]]
     )
     return _polyhedron_node(corners, polygons, outer_scale, inner_scale, boundary)
+
+
+def _rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Smallest rotation matrix taking unit vector ``a`` to unit vector ``b`` (not opposite)."""
+    v = np.cross(a, b)
+    c = float(a @ b)
+    k = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+    return np.eye(3) + k + k @ k / (1.0 + c)
+
+
+def occa_network(
+    side: float = 1100.0,
+    leg: float = 550.0,
+    extra: tuple[tuple[int, str], ...] = ((0, "up"), (2, "down")),
+) -> tuple[np.ndarray, list[tuple[int, int]]]:
+    """Line network of the paper's Occa: a closed pentagonal ring of four-legged nodes.
+
+    Each ring node sits where two dodecahedra share a face: two ring branches (the shared
+    face's edges) plus one leg up and one down (the third edge of each dodecahedron). The
+    legs listed in ``extra`` lead (length ``side``) to further four-legged nodes, whose other
+    three legs, and all other vertical legs, are open stubs of length ``leg``.
+    Returns node positions (N, 3) in mm and branches (i, j).
+    """
+    k = np.arange(5)
+    rho = side / (2.0 * np.sin(np.pi / 5))
+    ring = np.stack([rho * np.cos(2 * np.pi * k / 5), rho * np.sin(2 * np.pi * k / 5), np.zeros(5)], axis=1)
+    nodes = [p for p in ring]
+    branches = [(int(i), int((i + 1) % 5)) for i in k]
+    along_b = np.cos(0.6 * np.pi) / np.cos(0.3 * np.pi)
+    up_z = np.sqrt(1.0 - along_b**2)
+    for i in k.tolist():
+        b = -ring[i] / rho
+        d_ring = (ring[(i + 1) % 5] - ring[i]) / side
+        d_up = along_b * b + up_z * np.array([0.0, 0.0, 1.0])
+        d_down = along_b * b - up_z * np.array([0.0, 0.0, 1.0])
+        for name, d in (("up", d_up), ("down", d_down)):
+            if (i, name) in extra:
+                q = ring[i] + side * d
+                nodes.append(q)
+                c = len(nodes) - 1
+                branches.append((i, c))
+                rot = _rotation_between(d_down if name == "up" else d_up, -d)
+                prev_ring = (ring[(i - 1) % 5] - ring[i]) / side
+                for e in (rot @ d_ring, rot @ prev_ring, rot @ d):
+                    nodes.append(q + leg * e)
+                    branches.append((c, len(nodes) - 1))
+            else:
+                nodes.append(ring[i] + leg * d)
+                branches.append((i, len(nodes) - 1))
+    return np.asarray(nodes), branches
+
+
+def occa(
+    side: float = 1100.0,
+    radius: float = 450.0,
+    leg: float = 550.0,
+    sides: int = 8,
+    segments: int = 4,
+) -> Base:
+    """The paper's Occa installation (section 5.3) as a pipe network of octagonal tubes.
+
+    7 four-legged nodes, 21 branches, 14 open ends; 8 x 4 quads per branch (672), so
+    ``refine_strips`` gives 16 x 4 per branch = 1,344 quads: 84 closed inner ring strips,
+    112 open outer strips, one rivet per quad. Millimetres: ring side 1.1 m, pipe radius
+    450 mm, open stubs 550 mm; about 3.6 m across.
+    """
+    from occa_build.geometry.pipes import pipe_network
+
+    nodes, branches = occa_network(side, leg)
+    return pipe_network(nodes, branches, radius, sides, segments)
