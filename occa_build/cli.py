@@ -162,11 +162,11 @@ def cmd_explain(args: argparse.Namespace) -> int:
 
     loaded = load(args.project, args.allow_outside)
     store = Store(driver.cache_dir(loaded.path, args.cache), warn=_warn)
-    for ex in explain(tasks.graph(), loaded.spec, store, driver.scope_of(loaded.path)):
+    for ex in explain(tasks.graph(), loaded.spec, store, driver.scope_of(loaded.path), loaded.folder):
         if ex.status == "cached":
             print(f"{ex.name}: cached")
         else:
-            print(f"{ex.name}: will run: {'; '.join(ex.reasons)}")
+            print(f"{ex.name}: {ex.status}: {'; '.join(ex.reasons)}")
     return 0
 
 
@@ -223,6 +223,11 @@ def main(argv: list[str] | None = None) -> int:
         cause = exc.cause if isinstance(exc, TaskFailed) else exc
         if isinstance(cause, UserError):
             print(f"error: {args.project.name}: {exc.task}: {cause}", file=sys.stderr)
+            return 2
+        from occa_build.engine.graph import InputMissing
+
+        if isinstance(exc, InputMissing):
+            print(f"error: {args.project.name}: {exc}", file=sys.stderr)
             return 2
         if isinstance(exc, NotABuildFolder):
             print(f"error: {exc}", file=sys.stderr)

@@ -96,7 +96,7 @@ def build_project(
     try:
         with store.shared():
             result = build(graph, loaded.spec, store, executor, scope=scope_of(loaded.path),
-                           on_event=on_event, read=graph.order)
+                           on_event=on_event, read=graph.order, inputs_root=loaded.folder)
             files = collect(store, graph, result, loaded)
     finally:
         executor.close()

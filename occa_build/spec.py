@@ -58,15 +58,104 @@ class Catenoid(Section):
     """Two coaxial rings joined by a film; the classic minimal surface with an analytic answer."""
 
     kind: Literal["catenoid"] = Field("catenoid", description="Two coaxial rings.")
-    radius: PositiveMM = Field(150.0, description="Ring radius R, mm.")
+    radius: PositiveMM = Field(300.0, description="Ring radius R, mm.")
     separation: PositiveMM = Field(
-        150.0, description="Distance h between the ring planes, mm. A film exists only for h/R < 1.3255."
+        300.0, description="Distance h between the ring planes, mm. A film exists only for h/R < 1.3255."
     )
-    around: int = Field(32, ge=3, le=100_000, description="Quads around the axis (ring direction).")
-    along: int = Field(8, ge=1, le=100_000, description="Quads from ring to ring.")
+    around: int = Field(64, ge=3, le=100_000, description="Quads around the axis (ring direction).")
+    along: int = Field(32, ge=1, le=100_000, description="Quads from ring to ring.")
 
     def base_faces(self) -> int:
         return self.around * self.along
+
+
+class PolyhedronNode(Section):
+    """A polyhedron's faces scaled down and open, each joined by quads to a small central copy."""
+
+    size: PositiveMM = Field(1000.0, description="Size of the polyhedron, mm (see each kind).")
+    outer_scale: float = Field(0.6, gt=0, lt=1, description="Scale of the open outer faces (the fixed boundary).")
+    inner_scale: float = Field(0.25, gt=0, lt=1, description="Scale of the central polyhedron.")
+    boundary: Literal["polygon", "circle"] = Field(
+        "polygon", description="Fixed boundary: the scaled faces' polygons or their circumcircles."
+    )
+
+
+class FourLegNode(PolyhedronNode):
+    """The paper's Figure 2: a tetrahedron's faces joined to a central tetrahedron by 3 quads each."""
+
+    kind: Literal["four-leg-node"] = Field("four-leg-node", description="Tetrahedral node.")
+    size: PositiveMM = Field(1000.0, description="Circumradius of the tetrahedron, mm.")
+
+    def base_faces(self) -> int:
+        return 12
+
+
+class SixLegNode(PolyhedronNode):
+    """The Schwarz P unit: a cube's faces joined to a central cube by 4 quads each."""
+
+    kind: Literal["six-leg-node"] = Field("six-leg-node", description="Cubic node (Schwarz P).")
+    size: PositiveMM = Field(1000.0, description="Edge length of the cube, mm.")
+    inner_scale: float = Field(0.3, gt=0, lt=1, description="Scale of the central cube.")
+    boundary: Literal["polygon", "circle"] = Field("circle", description="Fixed boundary shape.")
+
+    def base_faces(self) -> int:
+        return 24
+
+
+class Tubes(Section):
+    """Quad tubes along the branches of a line network."""
+
+    radius: PositiveMM = Field(450.0, description="Tube radius, mm.")
+    sides: int = Field(8, ge=4, le=512, multiple_of=2, description="Quads around each tube (even).")
+    segments: int = Field(4, ge=1, le=512, description="Quads along each branch.")
+
+
+class PipeNetwork(Tubes):
+    """A line graph made into tubes: open branch ends are fixed rings, junctions add no faces."""
+
+    kind: Literal["pipe-network"] = Field("pipe-network", description="Your own line network.")
+    nodes: list[tuple[float, float, float]] = Field(
+        default_factory=lambda: [(0.0, 0.0, 0.0), (1000.0, 0.0, 0.0), (-1000.0, 0.0, 0.0),
+                                 (0.0, 1000.0, 0.0), (0.0, -1000.0, 0.0)],
+        min_length=2, max_length=10_000, description="Node positions [x, y, z], mm.",
+    )
+    branches: list[tuple[int, int]] = Field(
+        default_factory=lambda: [(0, 1), (0, 2), (0, 3), (0, 4)],
+        min_length=1, max_length=20_000, description="Branches as pairs of node indices (0-based).",
+    )
+
+    def base_faces(self) -> int:
+        return len(self.branches) * self.sides * self.segments
+
+    @model_validator(mode="after")
+    def _indices(self) -> "PipeNetwork":
+        for i, (a, b) in enumerate(self.branches):
+            if not (0 <= a < len(self.nodes) and 0 <= b < len(self.nodes)) or a == b:
+                raise ValueError(f"branches: branch {i} = [{a}, {b}] must join two different nodes "
+                                 f"among 0..{len(self.nodes) - 1}")
+        return self
+
+
+class Occa(Tubes):
+    """The Occa installation (section 5.3): a closed pentagonal ring of four-legged nodes."""
+
+    kind: Literal["occa"] = Field("occa", description="The paper's installation, as a pipe network.")
+    side: PositiveMM = Field(1100.0, description="Length of the pentagon's ring branches, mm.")
+    leg: PositiveMM = Field(550.0, description="Length of the vertical legs and end branches, mm.")
+
+    def base_faces(self) -> int:
+        return 21 * self.sides * self.segments
+
+
+class MeshFile(Section):
+    """Your own quad mesh (OBJ, e.g. exported from Rhino); naked edges are the fixed boundary."""
+
+    kind: Literal["mesh"] = Field("mesh", description="A quad mesh from a file.")
+    path: ProjectPath = Field("mesh.obj", description="OBJ file with quad faces, relative to the project file.")
+    max_bytes: int = Field(200_000_000, ge=1, description="Largest OBJ file read, bytes.")
+
+    def base_faces(self) -> int:
+        return 0
 
 
 def _kind(value: Any) -> str:
@@ -75,7 +164,12 @@ def _kind(value: Any) -> str:
 
 
 Topology = Annotated[
-    Annotated[Catenoid, Tag("catenoid")],
+    Annotated[Catenoid, Tag("catenoid")]
+    | Annotated[FourLegNode, Tag("four-leg-node")]
+    | Annotated[SixLegNode, Tag("six-leg-node")]
+    | Annotated[PipeNetwork, Tag("pipe-network")]
+    | Annotated[Occa, Tag("occa")]
+    | Annotated[MeshFile, Tag("mesh")],
     Discriminator(_kind),
 ]
 

@@ -44,11 +44,11 @@ def test_build_writes_model_and_report(proj):
     build(proj)
     out = proj.parent / "build" / "catenoid"
     verts, faces = read_obj(out / "model" / "surface.obj")
-    assert all(len(f) == 4 for f in faces) and len(faces) == 32 * 8
-    # both rings lie exactly on their circles (R = 150 at z = +-75)
-    ring = verts[np.isclose(np.abs(verts[:, 2]), 75.0)]
-    assert len(ring) == 2 * 32
-    assert np.allclose(np.hypot(ring[:, 0], ring[:, 1]), 150.0, atol=1e-9)
+    assert all(len(f) == 4 for f in faces) and len(faces) == 64 * 32
+    # both rings lie exactly on their circles (R = 300 at z = +-150)
+    ring = verts[np.isclose(np.abs(verts[:, 2]), 150.0)]
+    assert len(ring) == 2 * 64
+    assert np.allclose(np.hypot(ring[:, 0], ring[:, 1]), 300.0, atol=1e-9)
     import trimesh
 
     glb = trimesh.load(out / "model" / "surface.glb", force="mesh")
@@ -56,7 +56,7 @@ def test_build_writes_model_and_report(proj):
     report = json.loads((out / "report.json").read_text())
     v, e, f = len(verts), len({tuple(sorted(p)) for q in faces for p in zip(q, q[1:] + q[:1])}), len(faces)
     assert report["model"]["euler_characteristic"] == v - e + f == 0  # an annulus
-    assert set(report["tasks"]) == {"base_mesh", "model"}
+    assert set(report["tasks"]) == {"base_mesh", "subdivided", "relaxed", "model"}
     assert {t["status"] for t in report["tasks"].values()} == {"ran"}
     assert all(t["key"].startswith("b2:") for t in report["tasks"].values())
     assert not [p for p in out.parent.glob(".catenoid.*") if p.is_dir()]  # no temp folders left
@@ -104,12 +104,17 @@ def test_cache_dir_from_flag_and_environment(proj, tmp_path):
 def test_explain_says_what_changed(proj):
     build(proj)
     res = run_cli("explain", str(proj), cwd=proj.parent)
-    assert res.returncode == 0 and res.stdout.splitlines() == ["base_mesh: cached", "model: cached"]
-    proj.write_text(CATENOID.replace("around = 32", "around = 16"))
+    assert res.returncode == 0 and res.stdout.splitlines() == [
+        "base_mesh: cached", "subdivided: cached", "relaxed: cached", "model: cached"]
+    proj.write_text(CATENOID.replace("around = 64", "around = 48"))
     res = run_cli("explain", str(proj), cwd=proj.parent)
     lines = res.stdout.splitlines()
-    assert lines[0] == "base_mesh: will run: topology.around 32 -> 16"
-    assert lines[1] == "model: will run: upstream base_mesh will re-run"
+    assert lines[0] == "base_mesh: will run: topology.around 64 -> 48"
+    assert lines[1] == "subdivided: will run: upstream base_mesh will re-run"
+    proj.write_text(CATENOID.replace("tolerance = 1e-6", "tolerance = 1e-7"))
+    lines = run_cli("explain", str(proj), cwd=proj.parent).stdout.splitlines()
+    assert lines[:2] == ["base_mesh: cached", "subdivided: cached"]
+    assert lines[2] == "relaxed: will run: relax.tolerance 1e-06 -> 1e-07"
 
 
 def test_bad_project_exits_2_with_one_line(proj):
@@ -155,7 +160,7 @@ def test_schema_graph_and_help(proj):
     schema = json.loads(res.stdout)
     assert "sheet" in schema["properties"]
     res = run_cli("graph", "--dot", str(proj), cwd=proj.parent)
-    assert res.stdout.startswith("digraph") and '"base_mesh" -> "model"' in res.stdout
+    assert res.stdout.startswith("digraph") and '"relaxed" -> "model"' in res.stdout
     res = run_cli("--help", cwd=proj.parent)
     assert res.returncode == 0 and "build" in res.stdout
     res = run_cli("build", str(proj), "--jobs", "0", cwd=proj.parent)
@@ -165,6 +170,23 @@ def test_schema_graph_and_help(proj):
 def test_catenoid_rings_are_exact(proj):
     build(proj)
     verts, _ = read_obj(proj.parent / "build" / "catenoid" / "model" / "surface.obj")
-    top = verts[verts[:, 2] == 75.0]
+    top = verts[verts[:, 2] == 150.0]
     angles = np.sort(np.mod(np.arctan2(top[:, 1], top[:, 0]), 2 * math.pi))
-    assert np.allclose(np.diff(angles), 2 * math.pi / 32)
+    assert np.allclose(np.diff(angles), 2 * math.pi / 64)
+
+
+def test_relaxed_catenoid_matches_the_analytic_neck(proj):
+    from scipy.optimize import brentq
+
+    build(proj)
+    verts, _ = read_obj(proj.parent / "build" / "catenoid" / "model" / "surface.obj")
+    R, h = 300.0, 300.0
+    a = brentq(lambda a: a * math.cosh(h / (2 * a)) - R, 0.5 * R, R)  # the stable (larger) root
+    mid = verts[np.abs(verts[:, 2]) < 1e-9]
+    assert len(mid) == 64
+    neck = np.hypot(mid[:, 0], mid[:, 1]).mean()
+    assert abs(neck - a) / a < 1e-3
+    report = json.loads((proj.parent / "build" / "catenoid" / "report.json").read_text())
+    area = math.pi * a * (h + a * math.sinh(h / a))
+    assert abs(report["relax"]["area"] - area) / area < 1e-3
+    assert report["relax"]["converged"] and report["relax"]["max_curvature"] < 1e-6

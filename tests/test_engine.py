@@ -95,7 +95,7 @@ def test_explain_upstream_changed_when_upstream_already_rebuilt(store):
 def test_spec_view_rejects_undeclared_reads():
     view = SpecView(spec(), ["sheet.width", "topology"])
     assert view.sheet.width == 1000.0
-    assert view.topology.radius == 150.0
+    assert view.topology.radius == Project().topology.radius
     with pytest.raises(UndeclaredRead, match="sheet.height"):
         view.sheet.height
     with pytest.raises(UndeclaredRead, match="material"):

@@ -6,7 +6,7 @@ import pytest
 
 from conftest import ROOT
 from occa_build import tasks
-from occa_build.engine.graph import SpecView
+from occa_build.engine.graph import SpecView, read_inputs
 from occa_build.load import load
 
 PROJECTS = sorted((ROOT / "projects").glob("*.toml"))
@@ -22,7 +22,8 @@ def test_tasks_read_what_they_declare_and_nothing_else(project):
     outputs = {}
     for task in tasks.graph():
         view = SpecView(spec, task.reads)  # an undeclared read raises UndeclaredRead
-        outputs[task.name] = task.fn(view, **{d: outputs[d] for d in task.deps})
+        extra = {"files": read_inputs(task, spec, project.parent)} if task.files else {}
+        outputs[task.name] = task.fn(view, **{d: outputs[d] for d in task.deps}, **extra)
         unused = [d for d in task.reads if not covered(d, view.reads)]
         assert not unused, f"{task.name} declares {unused} but never reads them (needless re-runs)"
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from occa_build.engine.graph import Graph, action_key, manifest
+from occa_build.engine.graph import Graph, InputMissing, action_key, manifest, read_inputs
 from occa_build.engine.store import Store
 
 
@@ -53,6 +53,9 @@ def _reasons(old: dict[str, Any] | None, new: dict[str, Any], changed_up: list[s
     if old.get("version") != new["version"]:
         reasons.append(f"code version {old.get('version')} -> {new['version']}")
     reasons += diff_params(old.get("params", {}), new["params"])
+    for rel, d in sorted(new.get("files", {}).items()):
+        if old.get("files", {}).get(rel) != d:
+            reasons.append(f"input file {rel} {'changed' if rel in old.get('files', {}) else 'is new'}")
     for lib, ver in sorted(new["env"].items()):
         if old.get("env", {}).get(lib) != ver:
             reasons.append(f"library {lib} {old.get('env', {}).get(lib, '(none)')} -> {ver}")
@@ -64,14 +67,19 @@ def _reasons(old: dict[str, Any] | None, new: dict[str, Any], changed_up: list[s
     return reasons
 
 
-def explain(graph: Graph, spec: Any, store: Store, scope: str) -> list[Explanation]:
+def explain(graph: Graph, spec: Any, store: Store, scope: str, inputs_root: Any = ".") -> list[Explanation]:
     """For each task in order: cached, or the reasons it will run."""
     outputs: dict[str, str] = {}
     out: list[Explanation] = []
     for task in graph:
         unknown = [d for d in task.deps if d not in outputs]
         known = {d: outputs.get(d, "?") for d in task.deps}
-        man = manifest(task, spec, known)
+        try:
+            files = read_inputs(task, spec, inputs_root) if task.files else None
+        except InputMissing as exc:
+            out.append(Explanation(task.name, "will fail", (str(exc),)))
+            continue
+        man = manifest(task, spec, known, files)
         record = store.get_node(scope, task.name)
         if not unknown:
             entry = store.get_action(action_key(man))

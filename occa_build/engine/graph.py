@@ -25,7 +25,9 @@ class Task:
 
     ``reads`` are dotted spec paths (``"sheet.width"``, or a whole section ``"sheet"``);
     ``deps`` name upstream tasks, passed to ``fn`` as keyword arguments; ``libs`` are the
-    distributions whose versions can change the bytes it writes.
+    distributions whose versions can change the bytes it writes. ``files`` are spec paths whose
+    values name input files (a path or a list of paths, relative to the project folder): their
+    bytes are hashed into the key and handed to ``fn`` as ``files={path: bytes}``.
     """
 
     name: str
@@ -34,7 +36,40 @@ class Task:
     reads: tuple[str, ...] = ()
     deps: tuple[str, ...] = ()
     libs: tuple[str, ...] = ()
+    files: tuple[str, ...] = ()
     doc: str = ""
+
+
+class InputMissing(Exception):
+    """An input file named in the spec cannot be read."""
+
+
+def input_paths(task: Task, spec: Any) -> list[tuple[str, str]]:
+    """(spec path, relative file path) for every input file the task names, in order."""
+    out = []
+    for sp in task.files:
+        try:
+            value = _get(spec, sp)
+        except (AttributeError, KeyError):
+            value = None
+        for rel in ([] if value is None else [value] if isinstance(value, str) else list(value)):
+            out.append((sp, rel))
+    return out
+
+
+def read_inputs(task: Task, spec: Any, root: Any) -> dict[str, bytes]:
+    """The bytes of the task's input files, keyed by the relative path the spec gives."""
+    from pathlib import Path
+
+    contents: dict[str, bytes] = {}
+    for sp, rel in input_paths(task, spec):
+        try:
+            contents[rel] = (Path(root) / rel).read_bytes()
+        except FileNotFoundError:
+            raise InputMissing(f"{sp}: {rel!r} not found") from None
+        except OSError as exc:
+            raise InputMissing(f"{sp}: {rel!r} cannot be read: {exc.strerror}") from None
+    return contents
 
 
 def _get(obj: Any, path: str) -> Any:
@@ -93,9 +128,11 @@ def lib_version(dist: str) -> str:
         return "absent"
 
 
-def manifest(task: Task, spec: Any, upstream: dict[str, str]) -> dict[str, Any]:
+def manifest(task: Task, spec: Any, upstream: dict[str, str], files: dict[str, bytes] | None = None) -> dict[str, Any]:
     """Every ingredient of a task's key, as canonical data (stored with the entry, for explain)."""
-    return {
+    from occa_build.engine.canonical import digest
+
+    man = {
         "schema": KEY_SCHEMA,
         "task": task.name,
         "version": task.version,
@@ -103,6 +140,9 @@ def manifest(task: Task, spec: Any, upstream: dict[str, str]) -> dict[str, Any]:
         "inputs": {d: upstream[d] for d in sorted(task.deps)},
         "env": {lib: lib_version(lib) for lib in sorted(task.libs)},
     }
+    if task.files:
+        man["files"] = {rel: digest(data) for rel, data in sorted((files or {}).items())}
+    return man
 
 
 def action_key(man: dict[str, Any]) -> str:

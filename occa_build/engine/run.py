@@ -9,7 +9,7 @@ from typing import Any
 
 from occa_build.engine.artifact import Artifact, dumps, loads
 from occa_build.engine.executors import Executor, SerialExecutor
-from occa_build.engine.graph import Graph, SpecView, Task, action_key, manifest
+from occa_build.engine.graph import Graph, SpecView, Task, action_key, manifest, read_inputs
 from occa_build.engine.store import CorruptEntry, Store
 
 Event = Callable[[str, str, dict[str, Any]], None]
@@ -30,6 +30,7 @@ class BuildResult:
     records: dict[str, TaskRecord] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
     payloads: dict[str, bytes] = field(default_factory=dict)  # verified bytes of outputs asked for
+    manifests: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     def ran(self) -> list[str]:
         return [n for n, r in self.records.items() if r.status == "ran"]
@@ -48,7 +49,8 @@ class TaskFailed(Exception):
 
 
 def execute(
-    root: str, task: Task, spec: Any, key: str, man: dict[str, Any], upstream: dict[str, str]
+    root: str, task: Task, spec: Any, key: str, man: dict[str, Any], upstream: dict[str, str],
+    files: dict[str, bytes] | None = None,
 ) -> tuple[str, str, float, list[str]]:
     """Run one task unless its key is cached; the unit of work every executor ships.
 
@@ -67,7 +69,8 @@ def execute(
         inputs = {name: loads(store.get_blob(d)) for name, d in sorted(upstream.items())}
         t0 = time.perf_counter()
         try:
-            artifact = task.fn(SpecView(spec, task.reads), **inputs)
+            extra = {"files": files or {}} if task.files else {}
+            artifact = task.fn(SpecView(spec, task.reads), **inputs, **extra)
         except Exception as exc:
             raise TaskFailed(task.name, exc) from exc
         if not isinstance(artifact, Artifact):
@@ -87,6 +90,7 @@ def build(
     scope: str | None = None,
     on_event: Event | None = None,
     read: Iterable[str] = (),
+    inputs_root: Any = ".",
     attempts: int = 3,
 ) -> BuildResult:
     """Bring every task of ``graph`` up to date; a corrupted entry met on the way is rebuilt.
@@ -100,7 +104,7 @@ def build(
     with store.shared():
         for attempt in range(attempts):
             try:
-                result = _build_once(graph, spec, store, executor, emit, read)
+                result = _build_once(graph, spec, store, executor, emit, read, inputs_root)
                 break
             except CorruptEntry as exc:
                 if attempt == attempts - 1:
@@ -108,15 +112,12 @@ def build(
                 store.warn(f"cache: {exc}; rebuilding")
         if scope is not None:
             for name, rec in result.records.items():
-                store.put_node(scope, name, {"key": rec.key, "output": rec.output,
-                                             "manifest": manifest_of(graph.tasks[name], spec, result)})
+                store.put_node(scope, name, {"key": rec.key, "output": rec.output, "manifest": result.manifests[name]})
         for w in result.warnings:
             store.warn(w)
     return result
 
 
-def manifest_of(task: Task, spec: Any, result: BuildResult) -> dict[str, Any]:
-    return manifest(task, spec, {d: result.records[d].output for d in task.deps})
 
 
 def _verified_hit(store: Store, key: str, verify: bool) -> tuple[Any, bytes | None]:
@@ -131,7 +132,7 @@ def _verified_hit(store: Store, key: str, verify: bool) -> tuple[Any, bytes | No
 
 
 def _build_once(
-    graph: Graph, spec: Any, store: Store, executor: Executor, emit: Event, read: set[str]
+    graph: Graph, spec: Any, store: Store, executor: Executor, emit: Event, read: set[str], inputs_root: Any
 ) -> BuildResult:
     result = BuildResult()
     pending = list(graph.order)
@@ -140,7 +141,9 @@ def _build_once(
         for name in [n for n in pending if all(d in result.records for d in graph.tasks[n].deps)]:
             pending.remove(name)
             task = graph.tasks[name]
-            man = manifest_of(task, spec, result)
+            files = read_inputs(task, spec, inputs_root) if task.files else None
+            man = manifest(task, spec, {d: result.records[d].output for d in task.deps}, files)
+            result.manifests[name] = man
             key = action_key(man)
             t0 = time.perf_counter()
             entry, payload = _verified_hit(store, key, name in read)
@@ -154,7 +157,7 @@ def _build_once(
                 continue
             emit("start", name, {})
             upstream = {d: result.records[d].output for d in task.deps}
-            fut = executor.submit(execute, str(store.root), task, spec, key, man, upstream)
+            fut = executor.submit(execute, str(store.root), task, spec, key, man, upstream, files)
             running[fut] = (name, key, t0)
         if not running:
             continue
