@@ -36,6 +36,11 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--out", type=Path, metavar="DIR", help="output folder (default: build/<project name>/)")
     cache_flag(b)
     b.add_argument("--jobs", "-j", type=int, default=1, metavar="N", help="run independent tasks in N processes")
+    b.add_argument("--executor", choices=("local", "dask"), default="local",
+                   help="'local' (serial, or a process pool with --jobs) or 'dask' (pip install 'occa-build[dask]')")
+    b.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                   help="with --executor dask: an existing Dask scheduler (the cache folder must be shared); "
+                        "without it a local cluster of --jobs workers is started")
 
     project_cmd("validate", "check a project file and print a summary")
 
@@ -77,12 +82,15 @@ def cmd_build(args: argparse.Namespace) -> int:
 
     if args.jobs < 1:
         raise UserError(f"--jobs: expected a positive number, got {args.jobs}")
+    if args.scheduler and args.executor != "dask":
+        raise UserError("--scheduler needs --executor dask")
     loaded = load(args.project, args.allow_outside)
     graph = tasks.graph()
     store = Store(driver.cache_dir(loaded.path, args.cache), warn=_warn)
     out = args.out or driver.default_out(loaded)
     with _progress(args, graph) as on_event:
-        built = driver.build_project(loaded, graph, store, out, jobs=args.jobs, on_event=on_event)
+        built = driver.build_project(loaded, graph, store, out, jobs=args.jobs, on_event=on_event,
+                                     executor=args.executor, scheduler=args.scheduler)
     ran = built.result.ran()
     _say(args, f"built {built.out} ({built.files} files): {len(ran)} ran, "
                f"{len(built.result.records) - len(ran)} cached, {built.seconds:.2f} s")

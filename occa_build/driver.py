@@ -15,6 +15,7 @@ from occa_build.engine.executors import make_executor
 from occa_build.engine.graph import Graph
 from occa_build.engine.run import BuildResult, Event, build, load_output
 from occa_build.engine.store import Store
+from occa_build.errors import UserError
 from occa_build.load import Loaded
 
 CACHE_ENV = "OCCA_BUILD_CACHE"
@@ -88,17 +89,22 @@ def build_project(
     out: Path,
     jobs: int = 1,
     on_event: Event | None = None,
+    executor: str = "local",
+    scheduler: str | None = None,
 ) -> Built:
     from occa_build.engine.outputs import write_tree
 
     t0 = time.perf_counter()
-    executor = make_executor(jobs)
+    try:
+        pool = make_executor(jobs, executor, scheduler)
+    except (RuntimeError, OSError) as exc:
+        raise UserError(f"--executor {executor}: {exc}") from None
     try:
         with store.shared():
-            result = build(graph, loaded.spec, store, executor, scope=scope_of(loaded.path),
+            result = build(graph, loaded.spec, store, pool, scope=scope_of(loaded.path),
                            on_event=on_event, read=graph.order, inputs_root=loaded.folder)
             files = collect(store, graph, result, loaded)
     finally:
-        executor.close()
+        pool.close()
     write_tree(out, files)
     return Built(out, result, time.perf_counter() - t0, len(files))

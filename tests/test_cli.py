@@ -79,6 +79,10 @@ def test_fresh_caches_hash_seeds_and_executors_give_identical_bytes(proj, tmp_pa
           env={"PYTHONHASHSEED": "2"})
     a, b = tree_bytes(tmp_path / "o1"), tree_bytes(tmp_path / "o2")
     assert a == b and "model/surface.obj" in a and "model/surface.glb" in a
+    pytest.importorskip("distributed")
+    build(proj, "--cache", str(tmp_path / "c3"), "--out", str(tmp_path / "o3"), "--executor", "dask",
+          "--jobs", "2")
+    assert tree_bytes(tmp_path / "o3") == a
 
 
 def test_two_simultaneous_builds_both_succeed(proj, tmp_path):

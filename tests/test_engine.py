@@ -281,3 +281,18 @@ def test_artifact_bytes_are_deterministic_and_pickle_free():
     for bad in ("../x", "/etc/passwd", "a/../../b", "a\\b", ""):
         with pytest.raises(ValueError):
             art.dumps(art.Artifact(files={bad: b""}))
+
+
+def test_dask_local_cluster_gives_the_same_outputs(tmp_path):
+    pytest.importorskip("distributed")
+    from occa_build.engine.executors import DaskExecutor
+
+    serial = build(toygraph.graph(), spec(), Store(tmp_path / "a"))
+    ex = DaskExecutor(workers=2)
+    try:
+        remote = build(toygraph.graph(), spec(), Store(tmp_path / "b"), executor=ex)
+        again = build(toygraph.graph(), spec(), Store(tmp_path / "b"), executor=ex)
+    finally:
+        ex.close()
+    assert {n: r.output for n, r in serial.records.items()} == {n: r.output for n, r in remote.records.items()}
+    assert ran(remote) == set(toygraph.graph().order) and ran(again) == set()

@@ -60,5 +60,44 @@ class PoolExecutor:
         self.pool.shutdown(wait=True, cancel_futures=True)
 
 
-def make_executor(jobs: int) -> Executor:
+def make_executor(jobs: int = 1, kind: str = "local", scheduler: str | None = None) -> Executor:
+    """``kind`` "local": serial for one job, a process pool for more; "dask": a Dask cluster."""
+    if kind == "dask":
+        return DaskExecutor(scheduler, workers=max(jobs, 1))
     return SerialExecutor() if jobs <= 1 else PoolExecutor(jobs)
+
+
+class DaskExecutor:
+    """Each task is one call on a Dask cluster; workers share the cache folder (a shared path)."""
+
+    def __init__(self, scheduler: str | None = None, workers: int = 2):
+        try:
+            from distributed import Client, LocalCluster
+        except ImportError:
+            raise RuntimeError("the dask executor needs the extra: pip install 'occa-build[dask]'") from None
+        self.cluster = None
+        if scheduler:
+            self.client = Client(scheduler, set_as_default=False)
+        else:
+            self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                        host="127.0.0.1", dashboard_address=None)
+            self.client = Client(self.cluster, set_as_default=False)
+
+    def submit(self, fn: Callable[..., Any], *args: Any) -> Any:
+        return self.client.submit(fn, *args, pure=False)
+
+    def wait_any(self, futures: list[Any]) -> list[Any]:
+        from distributed import wait
+
+        with self.client.as_current():
+            done, _ = wait(futures, return_when="FIRST_COMPLETED")
+        return sorted(done, key=futures.index)
+
+    def cancel(self, futures: list[Any]) -> None:
+        if futures:
+            self.client.cancel(futures)
+
+    def close(self) -> None:
+        self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
