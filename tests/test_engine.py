@@ -296,3 +296,21 @@ def test_dask_local_cluster_gives_the_same_outputs(tmp_path):
         ex.close()
     assert {n: r.output for n, r in serial.records.items()} == {n: r.output for n, r in remote.records.items()}
     assert ran(remote) == set(toygraph.graph().order) and ran(again) == set()
+
+
+def test_variants_share_tasks_with_equal_keys(store):
+    from occa_build.engine.run import Variant, build_variants
+
+    g = toygraph.graph()
+    variants = {f"w{w}": Variant(g, spec(sheet={"width": w})) for w in (900, 1000, 1100)}
+    pool = PoolExecutor(2)
+    try:
+        results = build_variants(variants, store, executor=pool)
+    finally:
+        pool.close()
+    runs = [(v, n) for v, r in results.items() for n in r.ran()]
+    shared = {"geo", "coarse", "guide"}
+    for name in shared:
+        assert sum(1 for _, n in runs if n == name) == 1  # computed once for all three variants
+        assert len({r.records[name].key for r in results.values()}) == 1
+    assert sorted(v for v, n in runs if n == "nest") == ["w1000", "w1100", "w900"]

@@ -82,6 +82,17 @@ def execute(
         return output, "ran", seconds, warnings
 
 
+@dataclass(frozen=True)
+class Variant:
+    """One project variant of a (possibly multi-variant) build."""
+
+    graph: Graph
+    spec: Any
+    scope: str | None = None
+    read: frozenset[str] = frozenset()
+    inputs_root: Any = "."
+
+
 def build(
     graph: Graph,
     spec: Any,
@@ -98,26 +109,38 @@ def build(
     The outputs of the tasks named in ``read`` are read back and re-hashed (they land in
     ``result.payloads``); a hit whose bytes fail that check is quarantined and recomputed.
     """
-    read = set(read)
+    variant = Variant(graph, spec, scope, frozenset(read), inputs_root)
+    return build_variants({"": variant}, store, executor, on_event, attempts)[""]
+
+
+def build_variants(
+    variants: dict[str, Variant],
+    store: Store,
+    executor: Executor | None = None,
+    on_event: Event | None = None,
+    attempts: int = 3,
+) -> dict[str, BuildResult]:
+    """Build several variants as one union graph: a task whose key two variants share runs once."""
     executor = executor or SerialExecutor()
     emit = on_event or (lambda *a: None)
     with store.shared():
         for attempt in range(attempts):
             try:
-                result = _build_once(graph, spec, store, executor, emit, read, inputs_root)
+                results = _build_once(variants, store, executor, emit)
                 break
             except CorruptEntry as exc:
                 if attempt == attempts - 1:
                     raise
                 store.warn(f"cache: {exc}; rebuilding")
-        if scope is not None:
-            for name, rec in result.records.items():
-                store.put_node(scope, name, {"key": rec.key, "output": rec.output, "manifest": result.manifests[name]})
-        for w in result.warnings:
-            store.warn(w)
-    return result
-
-
+        for vname, v in variants.items():
+            result = results[vname]
+            if v.scope is not None:
+                for name, rec in result.records.items():
+                    store.put_node(v.scope, name, {"key": rec.key, "output": rec.output,
+                                                   "manifest": result.manifests[name]})
+            for w in result.warnings:
+                store.warn(w)
+    return results
 
 
 def _verified_hit(store: Store, key: str, verify: bool) -> tuple[Any, bytes | None]:
@@ -131,50 +154,78 @@ def _verified_hit(store: Store, key: str, verify: bool) -> tuple[Any, bytes | No
         return None, None
 
 
+def _label(vname: str, name: str) -> str:
+    return f"{vname}/{name}" if vname else name
+
+
 def _build_once(
-    graph: Graph, spec: Any, store: Store, executor: Executor, emit: Event, read: set[str], inputs_root: Any
-) -> BuildResult:
-    result = BuildResult()
-    pending = list(graph.order)
-    running: dict[Any, tuple[str, str, float]] = {}
+    variants: dict[str, Variant], store: Store, executor: Executor, emit: Event
+) -> dict[str, BuildResult]:
+    results = {v: BuildResult() for v in variants}
+    pending = [(v, n) for v in variants for n in variants[v].graph.order]
+    running: dict[Any, list[tuple[str, str, str, float]]] = {}
+    inflight: dict[str, Any] = {}
+    done: dict[str, tuple[str, float]] = {}
+
+    def finish(vname: str, name: str, rec: TaskRecord) -> None:
+        result = results[vname]
+        result.records[name] = rec
+        if name in variants[vname].read and name not in result.payloads:
+            result.payloads[name] = store.get_blob(rec.output)
+        emit("done", _label(vname, name), {"status": rec.status})
+
     while pending or running:
-        for name in [n for n in pending if all(d in result.records for d in graph.tasks[n].deps)]:
-            pending.remove(name)
-            task = graph.tasks[name]
-            files = read_inputs(task, spec, inputs_root) if task.files else None
-            man = manifest(task, spec, {d: result.records[d].output for d in task.deps}, files)
+        ready = [(v, n) for v, n in pending
+                 if all(d in results[v].records for d in variants[v].graph.tasks[n].deps)]
+        for vname, name in ready:
+            pending.remove((vname, name))
+            var, result = variants[vname], results[vname]
+            task = var.graph.tasks[name]
+            files = read_inputs(task, var.spec, var.inputs_root) if task.files else None
+            man = manifest(task, var.spec, {d: result.records[d].output for d in task.deps}, files)
             result.manifests[name] = man
             key = action_key(man)
             t0 = time.perf_counter()
-            entry, payload = _verified_hit(store, key, name in read)
+            if key in done:
+                output, compute = done[key]
+                finish(vname, name, TaskRecord(name, "cached", key, output, 0.0, compute))
+                continue
+            if key in inflight:
+                running[inflight[key]].append((vname, name, key, t0))
+                continue
+            entry, payload = _verified_hit(store, key, name in var.read)
             if entry is not None:
                 if payload is not None:
                     result.payloads[name] = payload
                 store.touch(key)
-                result.records[name] = TaskRecord(name, "cached", key, entry.output,
-                                                  time.perf_counter() - t0, entry.seconds)
-                emit("done", name, {"status": "cached"})
+                done[key] = (entry.output, entry.seconds)
+                finish(vname, name, TaskRecord(name, "cached", key, entry.output,
+                                               time.perf_counter() - t0, entry.seconds))
                 continue
-            emit("start", name, {})
+            emit("start", _label(vname, name), {})
             upstream = {d: result.records[d].output for d in task.deps}
-            fut = executor.submit(execute, str(store.root), task, spec, key, man, upstream, files)
-            running[fut] = (name, key, t0)
+            fut = executor.submit(execute, str(store.root), task, var.spec, key, man, upstream, files)
+            inflight[key] = fut
+            running[fut] = [(vname, name, key, t0)]
         if not running:
             continue
         for fut in executor.wait_any(list(running)):
-            name, key, t0 = running.pop(fut)
+            waiters = running.pop(fut)
             try:
                 output, status, compute, warnings = fut.result()
             except BaseException:
                 executor.cancel(list(running))
                 raise
-            result.warnings.extend(warnings)
-            result.records[name] = TaskRecord(name, status, key, output, time.perf_counter() - t0, compute)
-            if name in read:
-                result.payloads[name] = store.get_blob(output)
-            emit("done", name, {"status": status})
-    result.records = {n: result.records[n] for n in graph.order}
-    return result
+            for i, (vname, name, key, t0) in enumerate(waiters):
+                inflight.pop(key, None)
+                done[key] = (output, compute)
+                if i == 0:
+                    results[vname].warnings.extend(warnings)
+                finish(vname, name, TaskRecord(name, status if i == 0 else "cached", key, output,
+                                               time.perf_counter() - t0, compute))
+    for vname, result in results.items():
+        result.records = {n: result.records[n] for n in variants[vname].graph.order}
+    return results
 
 
 def load_output(store: Store, result: BuildResult, name: str) -> Artifact:
