@@ -42,6 +42,13 @@ def _parser() -> argparse.ArgumentParser:
                    help="with --executor dask: an existing Dask scheduler (the cache folder must be shared); "
                         "without it a local cluster of --jobs workers is started")
 
+    sw = project_cmd("sweep", "build every variant of the project's [sweep] table and compare them")
+    sw.add_argument("--out", type=Path, metavar="DIR", help="output folder (default: build/<project name>-sweep/)")
+    cache_flag(sw)
+    sw.add_argument("--jobs", "-j", type=int, default=1, metavar="N", help="run independent tasks in N processes")
+    sw.add_argument("--executor", choices=("local", "dask"), default="local", help="as for build")
+    sw.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="as for build")
+
     project_cmd("validate", "check a project file and print a summary")
 
     g = project_cmd("graph", "print the task graph")
@@ -94,6 +101,25 @@ def cmd_build(args: argparse.Namespace) -> int:
     ran = built.result.ran()
     _say(args, f"built {built.out} ({built.files} files): {len(ran)} ran, "
                f"{len(built.result.records) - len(ran)} cached, {built.seconds:.2f} s")
+    return 0
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from occa_build import driver, tasks
+    from occa_build.engine.store import Store
+    from occa_build.load import load
+
+    if args.jobs < 1:
+        raise UserError(f"--jobs: expected a positive number, got {args.jobs}")
+    loaded = load(args.project, args.allow_outside)
+    graph = tasks.graph()
+    store = Store(driver.cache_dir(loaded.path, args.cache), warn=_warn)
+    out = args.out or Path("build") / f"{driver.safe_name(loaded.spec.project.name)}-sweep"
+    with _progress(args, graph) as on_event:
+        swept = driver.sweep_project(loaded, graph, store, out, jobs=args.jobs, on_event=on_event,
+                                     executor=args.executor, scheduler=args.scheduler)
+    ran = sum(len(r.ran()) for r in swept.results.values())
+    _say(args, f"swept {swept.variants} variants into {swept.out}: {ran} tasks ran, {swept.seconds:.2f} s")
     return 0
 
 
@@ -210,7 +236,7 @@ def cmd_cache(args: argparse.Namespace) -> int:
     return 0
 
 
-COMMANDS = {"build": cmd_build, "validate": cmd_validate, "graph": cmd_graph, "explain": cmd_explain,
+COMMANDS = {"build": cmd_build, "sweep": cmd_sweep, "validate": cmd_validate, "graph": cmd_graph, "explain": cmd_explain,
             "schema": cmd_schema, "cache": cmd_cache}
 
 

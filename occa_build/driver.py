@@ -54,7 +54,7 @@ class Built:
     files: int
 
 
-def collect(store: Store, graph: Graph, result: BuildResult, loaded: Loaded) -> dict[str, bytes]:
+def collect(store: Store, graph: Graph, result: BuildResult, loaded: Loaded, spec: Any = None) -> dict[str, bytes]:
     """Every task's files plus report.json, merged; two tasks writing one path is a bug."""
     files: dict[str, bytes] = {}
     sections: dict[str, Any] = {}
@@ -70,7 +70,7 @@ def collect(store: Store, graph: Graph, result: BuildResult, loaded: Loaded) -> 
             sections[section] = value
     report = {
         "tool": {"name": "occa-build", "version": __version__},
-        "project": {"name": loaded.spec.project.name, "file": loaded.path.name},
+        "project": {"name": (spec or loaded.spec).project.name, "file": loaded.path.name},
         **sections,
         "tasks": {
             r.name: {"status": r.status, "seconds": round(r.seconds, 4),
@@ -108,3 +108,63 @@ def build_project(
         pool.close()
     write_tree(out, files)
     return Built(out, result, time.perf_counter() - t0, len(files))
+
+
+@dataclass(frozen=True)
+class Swept:
+    out: Path
+    results: dict[str, BuildResult]
+    seconds: float
+    variants: int
+
+
+def sweep_project(
+    loaded: Loaded,
+    graph: Graph,
+    store: Store,
+    out: Path,
+    jobs: int = 1,
+    on_event: Event | None = None,
+    executor: str = "local",
+    scheduler: str | None = None,
+) -> Swept:
+    """Build every sweep variant as one union graph; write summary.csv, summary.html, variants/."""
+    import json
+
+    from occa_build import sweep
+    from occa_build.engine.outputs import write_tree
+    from occa_build.engine.run import Variant, build_variants
+
+    t0 = time.perf_counter()
+    variants = sweep.expand(loaded)
+    scope = scope_of(loaded.path)
+    plan = {v.name: Variant(graph, v.spec, f"{scope}.{v.name}", frozenset(graph.order), loaded.folder)
+            for v in variants}
+    try:
+        pool = make_executor(jobs, executor, scheduler)
+    except (RuntimeError, OSError) as exc:
+        raise UserError(f"--executor {executor}: {exc}") from None
+    files: dict[str, bytes] = {}
+    reports: dict[str, dict[str, Any]] = {}
+    try:
+        with store.shared():
+            results = build_variants(plan, store, pool, on_event)
+            for v in variants:
+                tree = collect(store, graph, results[v.name], loaded, v.spec)
+                reports[v.name] = json.loads(tree["report.json"])
+                files.update({f"variants/{v.name}/{rel}": data for rel, data in tree.items()})
+    finally:
+        pool.close()
+    rows = sweep.summary_rows(variants, reports)
+    files["summary.csv"] = sweep.summary_csv(rows)
+    files["summary.html"] = sweep.summary_html(loaded.spec.project.name, rows)
+    ran = {n: sum(1 for r in results.values() if r.records[n].status == "ran") for n in graph.order}
+    files["report.json"] = pretty_json({
+        "tool": {"name": "occa-build", "version": __version__},
+        "project": {"name": loaded.spec.project.name, "file": loaded.path.name},
+        "variants": [{"name": v.name, "changes": v.overrides} for v in variants],
+        "summary": rows,
+        "run": {"tasks_ran": ran},
+    })
+    write_tree(out, files)
+    return Swept(out, results, time.perf_counter() - t0, len(variants))

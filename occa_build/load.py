@@ -180,6 +180,7 @@ class Loaded:
     spec: Any
     path: Path
     source: str
+    data: dict[str, Any]
 
     @property
     def folder(self) -> Path:
@@ -214,9 +215,6 @@ def locate_error(source_name: str, source: str, data: Any, err: dict[str, Any], 
 
 def load(path: str | Path, allow_outside: bool = False) -> Loaded:
     """Read and validate a project file; every problem becomes a one-line UserError."""
-    from pydantic import ValidationError
-
-    from occa_build.spec import Project
 
     path = Path(path)
     name = path.name
@@ -244,12 +242,22 @@ def load(path: str | Path, allow_outside: bool = False) -> Loaded:
     data.setdefault("project", {})
     if isinstance(data["project"], dict):
         data["project"].setdefault("name", path.stem)
+    spec = validate(data, name, source, path.parent, allow_outside)
+    return Loaded(spec, path, source, data)
+
+
+def validate(data: dict[str, Any], name: str, source: str, folder: Path, allow_outside: bool = False,
+             prefix: str = "") -> Any:
+    """Validate project data; errors are located in ``source`` and start with ``prefix``."""
+    from pydantic import ValidationError
+
+    from occa_build.spec import Project
+
     try:
-        spec = Project.model_validate(data, context={"folder": path.parent, "allow_outside": allow_outside})
+        return Project.model_validate(data, context={"folder": folder, "allow_outside": allow_outside})
     except ValidationError as exc:
         errors = exc.errors(include_url=False)
         located = [locate_error(name, source, data, e, Project) for e in errors]
         first = min(located, key=lambda m: int(m.split(":")[1]) if m.split(":")[1].isdigit() else 0)
         more = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
-        raise UserError(first + more) from None
-    return Loaded(spec, path, source)
+        raise UserError(prefix + first + more) from None

@@ -310,6 +310,26 @@ class Capture(Section):
     )
 
 
+class SweepVariant(Section):
+    name: str = Field(..., min_length=1, max_length=64, description="Variant name (a folder name).")
+    set: dict[str, Any] = Field(
+        default_factory=dict, description="Values to change, by dotted key: {\"sheet.width\" = 1200}."
+    )
+
+
+class Sweep(Section):
+    """Design variants built together by `occa-build sweep`; shared tasks run once."""
+
+    mode: Literal["grid", "list"] = Field(
+        "grid", description="'grid': every combination of `parameters`; 'list': the `variants` given."
+    )
+    parameters: dict[str, list[Any]] = Field(
+        default_factory=dict,
+        description="Dotted key -> values, e.g. \"topology.radius\" = [400, 450, 500] (grid mode).",
+    )
+    variants: list[SweepVariant] = Field(default_factory=list, description="Named variants (list mode).")
+
+
 class Limits(Section):
     max_faces: int = Field(
         2_000_000, ge=1, le=50_000_000, description="Largest quad count any stage may create."
@@ -339,6 +359,7 @@ class Project(Section):
     outputs: Outputs = Field(default_factory=Outputs, description="Which files the build writes.")
     capture: Capture = Field(default_factory=Capture, description="Boundary rings from photos.")
     limits: Limits = Field(default_factory=Limits, description="Budgets checked before allocation.")
+    sweep: Sweep = Field(default_factory=Sweep, description="Design variants for `occa-build sweep`.")
 
     @model_validator(mode="after")
     def _budgets(self) -> "Project":
