@@ -1,0 +1,191 @@
+"""Unrolling invariants: exact triangles, no mirroring, no self-overlap, fit, splices, closures."""
+
+from functools import lru_cache
+
+import numpy as np
+import pytest
+import shapely
+
+from occa_build.geometry import subdivision, topologies
+from occa_build.geometry.relax import relax_minimal
+from occa_build.fabrication.closures import PartError
+from occa_build.fabrication.fabricate import FabParams, fabricate
+from occa_build.fabrication.layers import face_normals
+
+
+@lru_cache(maxsize=None)
+def mesh(name: str):
+    if name == "catenoid":
+        base = topologies.catenoid(300.0, 200.0, 24, 4)
+    elif name == "long":
+        base = topologies.catenoid(300.0, 350.0, 24, 8)
+    elif name == "four":
+        base = subdivision.catmull_clark(topologies.four_leg_node(1000.0))
+    elif name == "six":
+        base = subdivision.catmull_clark(topologies.six_leg_node(1000.0))
+    x, info = relax_minimal(base.mesh)
+    assert info.converged
+    return x, base.mesh.faces
+
+
+@lru_cache(maxsize=None)
+def build(name: str, width: float = 1000.0, height: float = 1600.0):
+    x, f = mesh(name)
+    return x, f, fabricate(x, f, FabParams(sheet_width=width, sheet_height=height))
+
+
+CASES = [("catenoid",), ("four",), ("six",), ("long", 300.0, 200.0)]
+
+
+def edge_lengths(t: np.ndarray) -> np.ndarray:
+    return np.linalg.norm(t - np.roll(t, -1, axis=1), axis=2)
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_unfolded_triangles_keep_their_3d_edge_lengths(case):
+    _, _, fab = build(*case)
+    for unf in fab.unfolds:
+        l2, l3 = edge_lengths(unf.triangles2d), edge_lengths(unf.triangles3d)
+        assert np.all(np.abs(l2 - l3) <= 1e-6 * l3)
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_parts_are_never_mirrored(case):
+    x, f, fab = build(*case)
+    n = face_normals(x, f)
+    for part, unf in zip(fab.parts, fab.unfolds):
+        t2 = unf.triangles2d
+        a, b = t2[:, 1] - t2[:, 0], t2[:, 2] - t2[:, 0]
+        area2 = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+        t3 = unf.triangles3d
+        n3 = np.cross(t3[:, 1] - t3[:, 0], t3[:, 2] - t3[:, 0])
+        assert np.all(area2 > 0)
+        assert np.all(np.einsum("ij,ij->i", n3, n[np.repeat(unf.faces, 2)]) > 0)
+        assert shapely.Polygon(part.outline).exterior.is_ccw
+        assert part.area() > 0
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_parts_do_not_overlap_themselves_and_fit_the_bay(case):
+    _, _, fab = build(*case)
+    w, h = (case[1], case[2]) if len(case) > 1 else (1000.0, 1600.0)
+    bay = sorted([w - 20.0, h - 20.0])
+    for part in fab.parts:
+        poly = shapely.Polygon(part.outline)
+        assert poly.is_valid, part.id
+        rect = np.asarray(poly.minimum_rotated_rectangle.exterior.coords)[:4]
+        sides = sorted(np.linalg.norm(np.roll(rect, -1, axis=0) - rect, axis=1)[:2])
+        assert sides[0] <= bay[0] + 1e-6 and sides[1] <= bay[1] + 1e-6, part.id
+        assert all(poly.contains(shapely.Point(p)) for p in part.holes)
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_holes_map_back_to_their_rivet_axis(case):
+    _, _, fab = build(*case)
+    rv, t = fab.rivets, 3.0
+    for part, unf in zip(fab.parts, fab.unfolds):
+        tri, _ = unf.locate(part.holes)
+        p3 = unf.to_3d(part.holes)
+        r = part.hole_rivets
+        d = p3 - rv.centres[r]
+        along = np.einsum("ij,ij->i", d, rv.axes[r])
+        perp = np.linalg.norm(d - along[:, None] * rv.axes[r], axis=1)
+        assert perp.max() < 0.05, part.id
+        expected = unf.offsets[tri // 2]
+        rel = 0.02 if case[0] in ("catenoid", "long") else 0.15  # coarse nodes: quads fold by ~13 mm
+        assert np.all(np.abs(along - expected) < 0.05 + rel * np.abs(expected)), part.id
+        assert np.all(np.sign(expected) == (-1 if part.colour == "inner" else 1))
+        assert np.all(np.isin(np.abs(expected), [t / 2, 3 * t / 2]))
+
+
+def test_every_crossing_rivet_has_one_inner_and_one_outer_body_hole():
+    x, f, fab = build("catenoid")
+    nf = len(f)
+    inner = np.concatenate([p.hole_rivets for p in fab.parts if p.colour == "inner"])
+    outer = np.concatenate([p.hole_rivets for p in fab.parts if p.colour == "outer"])
+    assert np.all(np.bincount(inner[inner < nf], minlength=nf) >= 1)
+    assert np.all(np.bincount(outer[outer < nf], minlength=nf) == 1)
+    assert sum(len(p.holes) for p in fab.parts) == int(fab.rivets.grip.sum()) == fab.counts["holes"]
+
+
+@pytest.mark.parametrize("case", [("catenoid",), ("long", 300.0, 200.0)])
+def test_segments_partition_each_strip_and_laps_are_counted(case):
+    _, f, fab = build(*case)
+    n_rings = sum(s.closed for s in fab.strips.strips)
+    for i, s in enumerate(fab.strips.strips):
+        segs = [g for g in fab.segments if g.strip == i]
+        body = np.concatenate([np.arange(g.start, g.stop) for g in segs])
+        assert np.array_equal(body, np.arange(s.n_quads))
+        for g in segs:
+            expect_tab = s.closed or g.index < g.count - 1
+            assert (g.tab > 0) == expect_tab
+            assert g.closure == (s.closed and g.index == g.count - 1)
+    c = fab.counts
+    assert c["closure_tabs"] == n_rings
+    assert c["splices"] == sum(g.count - 1 for g in fab.segments if g.index == 0)
+    laps = sum(g.tab for g in fab.segments)
+    assert c["rivets"] == len(f) + 2 * laps and c["rivets.lap"] == 2 * laps
+    assert c["parts"] == len(fab.segments) == len(fab.parts)
+    if case[0] == "long":
+        assert c["splices"] > n_rings  # the small bay splits rings and open strips
+        assert any(g.count > 1 for g in fab.segments if not fab.strips.strips[g.strip].closed)
+
+
+def test_small_rings_close_on_one_tab():
+    base = topologies.catenoid(150.0, 120.0, 16, 3)
+    x, _ = relax_minimal(base.mesh)
+    f = base.mesh.faces
+    fab = fabricate(x, f)
+    rings = [g for g in fab.segments if fab.strips.strips[g.strip].closed]
+    assert rings and all(g.count == 1 and g.closure and g.tab == 1 for g in rings)
+    for g, part in zip(fab.segments, fab.parts):
+        s = fab.strips.strips[g.strip]
+        if s.closed:
+            first = int(s.faces[0])
+            assert np.sum(part.hole_rivets == first) == 2  # start quad and the tab lying on it
+
+
+def test_planar_strips_have_no_distortion_and_report_keys():
+    _, _, fab = build("catenoid")
+    for d in fab.distortion:
+        assert d["nonplanarity_max_mm"] < 1e-6 and d["unused_diagonal_error_max"] < 1e-9
+        assert d["rail_geodesic_curvature_max_per_m"] >= 0 and d["length_mm"] > 0
+    _, _, fab = build("four")
+    assert fab.report["nonplanarity_max_mm"]["max"] > 0.1
+    assert max(d["unused_diagonal_error_max"] for d in fab.distortion) > 0
+
+
+def test_a_bay_smaller_than_one_quad_is_a_clear_error():
+    x, f = mesh("catenoid")
+    with pytest.raises(PartError, match="bay"):
+        fabricate(x, f, FabParams(sheet_width=60.0, sheet_height=60.0, sheet_margin=5.0))
+
+
+def test_fabrication_is_deterministic():
+    x, f = mesh("four")
+    a, b = fabricate(x, f), fabricate(x.copy(), f.copy())
+    assert [p.id for p in a.parts] == [p.id for p in b.parts]
+    for p, q in zip(a.parts, b.parts):
+        assert np.array_equal(p.outline, q.outline) and np.array_equal(p.holes, q.holes)
+        assert len(p.engraving) == len(q.engraving)
+    assert a.counts == b.counts
+
+
+def test_occa_counts_and_invariants():
+    if not hasattr(topologies, "occa"):
+        pytest.skip("topologies.occa not available yet")
+    m = subdivision.refine_strips(topologies.occa()).mesh
+    fab = fabricate(m.vertices, m.faces)
+    c = fab.counts
+    assert (c["strips.inner_closed"], c["strips.outer_open"], c["rivets.crossing"]) == (84, 112, 1344)
+    assert c["strips.inner"] == 84 and c["strips.outer"] == 112
+    assert c["closure_tabs"] == 84
+    for part, unf in zip(fab.parts, fab.unfolds):
+        assert shapely.Polygon(part.outline).is_valid
+        l2, l3 = edge_lengths(unf.triangles2d), edge_lengths(unf.triangles3d)
+        assert np.all(np.abs(l2 - l3) <= 1e-6 * l3)
+        p3 = unf.to_3d(part.holes)
+        d = p3 - fab.rivets.centres[part.hole_rivets]
+        ax = fab.rivets.axes[part.hole_rivets]
+        perp = d - np.einsum("ij,ij->i", d, ax)[:, None] * ax
+        assert np.linalg.norm(perp, axis=1).max() < 0.05
