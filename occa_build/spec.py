@@ -62,8 +62,8 @@ class Catenoid(Section):
     separation: PositiveMM = Field(
         300.0, description="Distance h between the ring planes, mm. A film exists only for h/R < 1.3255."
     )
-    around: int = Field(64, ge=3, le=100_000, description="Quads around the axis (ring direction).")
-    along: int = Field(32, ge=1, le=100_000, description="Quads from ring to ring.")
+    around: int = Field(32, ge=3, le=100_000, description="Quads around the axis (ring direction).")
+    along: int = Field(8, ge=1, le=100_000, description="Quads from ring to ring.")
 
     def base_faces(self) -> int:
         return self.around * self.along
@@ -208,6 +208,9 @@ class Strips(Section):
     allow_discontinuous: bool = Field(
         False, description="Accept odd-valence vertices (strips break there) instead of stopping."
     )
+    tab_quads: int = Field(
+        1, ge=1, le=8, description="Length of closure tabs and splice overlaps, in quads of the strip."
+    )
 
 
 class Material(Section):
@@ -261,6 +264,9 @@ class Rivets(Section):
         3.0, description="Minimum material between a hole's edge and the strip edge, mm."
     )
     spares: float = Field(0.1, ge=0, le=5, description="Extra rivets to order, as a fraction of the total.")
+    lap_rivets: int = Field(
+        2, ge=2, le=8, multiple_of=2, description="Rivets per overlapped quad of a closure tab or splice (even)."
+    )
 
 
 class Tags(Section):
@@ -268,6 +274,10 @@ class Tags(Section):
     outer_prefix: str = Field("W", pattern=r"^[A-Za-z]{1,3}$", description="Tag prefix of outer strips.")
     text_height: PositiveMM = Field(6.0, description="Engraved tag text height, mm.")
     engrave: bool = Field(True, description="Engrave tags and hole numbers on the parts.")
+    label_height: NonNegMM = Field(
+        0.0, description="Height of the hole numbers, mm (0: half the tag height, at least 2.5)."
+    )
+    margin: NonNegMM = Field(1.0, description="Clearance between engraving and edges or holes, mm.")
 
 
 class Assembly(Section):

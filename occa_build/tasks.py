@@ -155,6 +155,46 @@ def model(p: Any, subdivided: Artifact, relaxed: Artifact) -> Artifact:
     return Artifact(files=files, report=report)
 
 
+_RIVET_FIELDS = ("centres", "axes", "face", "inner_strip", "outer_strip", "inner_position", "outer_position",
+                 "kind", "grip")
+
+
+def fabrication(p: Any, subdivided: Artifact, relaxed: Artifact) -> Artifact:
+    """Strips, double layer, rivets, tags and unrolled parts (holes, closure tabs, splices)."""
+    from occa_build.fabrication import fabricate as fab
+    from occa_build.fabrication import glb, previews
+    from occa_build.fabrication.parts import pack_parts
+
+    params = fab.FabParams(
+        inner=p.strips.inner, gap=p.strips.gap, allow_discontinuous=p.strips.allow_discontinuous,
+        thickness=p.material.thickness, rivet_diameter=p.rivets.diameter,
+        edge_clearance=p.rivets.edge_clearance, inner_prefix=p.tags.inner_prefix,
+        outer_prefix=p.tags.outer_prefix, text_height=p.tags.text_height, engrave=p.tags.engrave,
+        sheet_width=p.sheet.width, sheet_height=p.sheet.height, sheet_margin=p.sheet.margin,
+        tab_quads=p.strips.tab_quads, lap_rivets=p.rivets.lap_rivets, label_height=p.tags.label_height,
+        engrave_margin=p.tags.margin,
+    )
+    faces = subdivided.arrays["faces"]
+    result = fab.fabricate(relaxed.arrays["vertices"], faces, params)
+    arrays, data = pack_parts(result.parts)
+    arrays.update({f"rivets.{k}": getattr(result.rivets, k) for k in _RIVET_FIELDS})
+    data.update({
+        "tags": list(result.tags),
+        "strips": list(result.strip_summaries),
+        "hole_labels": [list(h) for h in result.hole_labels],
+        "singular_vertices": [s if isinstance(s, dict) else str(s) for s in result.strips.singular],
+    })
+    files = {f"parts/{part.id}.svg": previews.part_svg(part) for part in result.parts}
+    files["model/layers.glb"] = glb.layers_glb(result.parts, result.unfolds, result.rivets, params.thickness,
+                                               params.gap, params.rivet_diameter)
+    counts = dict(result.counts)
+    report = {"strips": {k.split(".", 1)[1]: v for k, v in counts.items() if k.startswith("strips.")},
+              "fabrication": {**{k: v for k, v in counts.items() if not k.startswith("strips.")},
+                              "distortion": result.report,
+                              "parts_list": list(result.distortion)}}
+    return Artifact(data=data, arrays=arrays, files=files, report=report)
+
+
 TASKS: tuple[Task, ...] = (
     Task("base_mesh", base_mesh, version=1, reads=("topology", "limits.max_faces"), libs=("numpy",),
          files=("topology.path",), doc="base quad mesh of the topology"),
@@ -164,6 +204,11 @@ TASKS: tuple[Task, ...] = (
          doc="minimal-surface relaxation with the boundary fixed"),
     Task("model", model, version=1, reads=("outputs.model", "relax.tolerance"), deps=("subdivided", "relaxed"),
          libs=("numpy", "trimesh"), doc="surface model files (OBJ with quads, GLB, convergence plot)"),
+    Task("fabrication", fabrication, version=1,
+         reads=("strips", "material.thickness", "rivets.diameter", "rivets.edge_clearance", "rivets.lap_rivets",
+                "tags", "sheet.width", "sheet.height", "sheet.margin"),
+         deps=("subdivided", "relaxed"), libs=("numpy", "shapely", "trimesh"),
+         doc="strips, layers, rivets, tags, unrolled parts with closure tabs and splices"),
 )
 
 

@@ -44,10 +44,10 @@ def test_build_writes_model_and_report(proj):
     build(proj)
     out = proj.parent / "build" / "catenoid"
     verts, faces = read_obj(out / "model" / "surface.obj")
-    assert all(len(f) == 4 for f in faces) and len(faces) == 64 * 32
+    assert all(len(f) == 4 for f in faces) and len(faces) == 32 * 8
     # both rings lie exactly on their circles (R = 300 at z = +-150)
     ring = verts[np.isclose(np.abs(verts[:, 2]), 150.0)]
-    assert len(ring) == 2 * 64
+    assert len(ring) == 2 * 32
     assert np.allclose(np.hypot(ring[:, 0], ring[:, 1]), 300.0, atol=1e-9)
     import trimesh
 
@@ -56,7 +56,7 @@ def test_build_writes_model_and_report(proj):
     report = json.loads((out / "report.json").read_text())
     v, e, f = len(verts), len({tuple(sorted(p)) for q in faces for p in zip(q, q[1:] + q[:1])}), len(faces)
     assert report["model"]["euler_characteristic"] == v - e + f == 0  # an annulus
-    assert set(report["tasks"]) == {"base_mesh", "subdivided", "relaxed", "model"}
+    assert {"base_mesh", "subdivided", "relaxed", "model", "fabrication"} <= set(report["tasks"])
     assert {t["status"] for t in report["tasks"].values()} == {"ran"}
     assert all(t["key"].startswith("b2:") for t in report["tasks"].values())
     assert not [p for p in out.parent.glob(".catenoid.*") if p.is_dir()]  # no temp folders left
@@ -108,12 +108,11 @@ def test_cache_dir_from_flag_and_environment(proj, tmp_path):
 def test_explain_says_what_changed(proj):
     build(proj)
     res = run_cli("explain", str(proj), cwd=proj.parent)
-    assert res.returncode == 0 and res.stdout.splitlines() == [
-        "base_mesh: cached", "subdivided: cached", "relaxed: cached", "model: cached"]
-    proj.write_text(CATENOID.replace("around = 64", "around = 48"))
+    assert res.returncode == 0 and all(line.endswith(": cached") for line in res.stdout.splitlines())
+    proj.write_text(CATENOID.replace("around = 32", "around = 24"))
     res = run_cli("explain", str(proj), cwd=proj.parent)
     lines = res.stdout.splitlines()
-    assert lines[0] == "base_mesh: will run: topology.around 64 -> 48"
+    assert lines[0] == "base_mesh: will run: topology.around 32 -> 24"
     assert lines[1] == "subdivided: will run: upstream base_mesh will re-run"
     proj.write_text(CATENOID.replace("tolerance = 1e-6", "tolerance = 1e-7"))
     lines = run_cli("explain", str(proj), cwd=proj.parent).stdout.splitlines()
@@ -176,12 +175,14 @@ def test_catenoid_rings_are_exact(proj):
     verts, _ = read_obj(proj.parent / "build" / "catenoid" / "model" / "surface.obj")
     top = verts[verts[:, 2] == 150.0]
     angles = np.sort(np.mod(np.arctan2(top[:, 1], top[:, 0]), 2 * math.pi))
-    assert np.allclose(np.diff(angles), 2 * math.pi / 64)
+    assert np.allclose(np.diff(angles), 2 * math.pi / 32)
 
 
 def test_relaxed_catenoid_matches_the_analytic_neck(proj):
     from scipy.optimize import brentq
 
+    fine = CATENOID.replace("around = 32", "around = 64").replace("along = 8", "along = 32")
+    proj.write_text(fine + "\n[rivets]\ndiameter = 2.0\nedge_clearance = 1.0\n")
     build(proj)
     verts, _ = read_obj(proj.parent / "build" / "catenoid" / "model" / "surface.obj")
     R, h = 300.0, 300.0

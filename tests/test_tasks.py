@@ -32,3 +32,19 @@ def test_graph_is_a_dag_with_documented_tasks():
     g = tasks.graph()
     assert g.order[0] == "base_mesh"
     assert all(t.doc and t.version >= 1 for t in g)
+
+
+def test_rivet_diameter_change_reruns_only_fabrication_and_what_follows(tmp_path):
+    from occa_build.engine.run import build
+    from occa_build.engine.store import Store
+
+    spec = load(ROOT / "projects" / "catenoid.toml").spec
+    g = tasks.graph()
+    store = Store(tmp_path / "cache")
+    build(g, spec, store, inputs_root=ROOT / "projects")
+    changed = spec.model_copy(update={"rivets": spec.rivets.model_copy(update={"diameter": 3.5})})
+    result = build(g, changed, store, inputs_root=ROOT / "projects")
+    ran = set(result.ran())
+    assert "fabrication" in ran
+    assert ran <= {"fabrication"} | g.dependants("fabrication")
+    assert not ran & {"base_mesh", "subdivided", "relaxed", "model"}
