@@ -1,0 +1,236 @@
+"""Nesting benchmark: ours vs rectpack (boxes), python-libnest2d (NFP) and spyrrow (strip packing).
+
+Usage:
+    python benchmarks/bench_nesting.py [--set occa|arcs|both] [--parts FILE.json|FILE.npz]
+                                       [--budget 30] [--peer-seconds 30] [--no-peers]
+
+A parts file holds a list of parts. JSON: ``[{"id", "colour", "outline": [[x, y], ...],
+"holes": [[x, y], ...], "hole_diameter": [...], "engraving": [[[x, y], ...], ...]}, ...]``
+(holes/engraving optional). NPZ: arrays ``ids`` and ``colours`` (strings) and, for part i,
+``outline_i`` (N, 2) plus optional ``holes_i`` (H, 2) and ``hole_diameter_i`` (H,).
+Peers that are not installed are skipped with a message.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests" / "fabrication"))
+
+from occa_build.fabrication.nesting import SheetSpec, nest  # noqa: E402
+from occa_build.fabrication.parts import Part  # noqa: E402
+
+W, H, MARGIN = 1000.0, 1600.0, 10.0
+
+
+def part_from_arrays(pid: str, colour: str, outline, holes=None, diam=None, engraving=()) -> Part:
+    """A Part from plain arrays (holes and engraving optional)."""
+    holes = np.zeros((0, 2)) if holes is None else np.asarray(holes, float).reshape(-1, 2)
+    diam = np.full(len(holes), 4.1) if diam is None else np.asarray(diam, float).reshape(-1)
+    return Part(pid, colour, np.asarray(outline, float), holes, diam, np.arange(len(holes)),
+                tuple(np.asarray(e, float) for e in engraving))
+
+
+def load_parts(path: Path) -> list[Part]:
+    """Parts from a JSON or NPZ file (format in the module docstring)."""
+    if path.suffix == ".npz":
+        z = np.load(path, allow_pickle=False)
+        return [part_from_arrays(str(pid), str(col), z[f"outline_{i}"], z.get(f"holes_{i}"),
+                                 z.get(f"hole_diameter_{i}")) for i, (pid, col) in enumerate(zip(z["ids"], z["colours"]))]
+    data = json.loads(path.read_text())
+    return [part_from_arrays(d["id"], d["colour"], d["outline"], d.get("holes"), d.get("hole_diameter"),
+                             d.get("engraving", ())) for d in data]
+
+
+def area(p: Part) -> float:
+    """Unsigned outline area."""
+    return abs(p.area())
+
+
+def by_colour(parts: list[Part]) -> dict[str, list[Part]]:
+    """Parts grouped by colour, inner first."""
+    out: dict[str, list[Part]] = {}
+    for p in sorted(parts, key=lambda p: p.colour != "inner"):
+        out.setdefault(p.colour, []).append(p)
+    return out
+
+
+def run_ours(parts: list[Part], gap: float, rotation: str, step: float, budget: float) -> dict:
+    """Our nester with the given rotation rule and time budget (evaluation budget derived from it)."""
+    spec = SheetSpec(W, H, MARGIN, gap, 0.0, rotation, step, budget, resolution=2.0)
+    t = time.perf_counter()
+    r = nest(parts, spec)
+    dt = time.perf_counter() - t
+    split = {c: sum(s.colour == c for s in r.sheets) for c in by_colour(parts)}
+    return dict(sheets=len(r.sheets), split=split, util=r.utilisation, seconds=dt, unplaced=len(r.unplaced),
+                equiv=strip_equivalent(parts, r))
+
+
+def strip_equivalent(parts: list[Part], result) -> float:
+    """Density as if our sheets were one strip of usable width: full sheets plus the used depth of each last sheet."""
+    from occa_build.fabrication.nesting import placed_parts
+
+    placed = placed_parts(parts, result)
+    ua, ub = W - 2 * MARGIN, H - 2 * MARGIN
+    used = 0.0
+    for colour in by_colour(parts):
+        idx = [s.index for s in result.sheets if s.colour == colour]
+        if not idx:
+            continue
+        top = max(float(p.outline[:, 0].max()) for p in placed[idx[-1]]) - MARGIN
+        used += (len(idx) - 1) * ua * ub + top * ub
+    return sum(map(area, parts)) / used
+
+
+def min_rect(p: Part) -> tuple[float, float]:
+    """Long and short side of the part's minimum-area rectangle."""
+    from shapely import MultiPoint, minimum_rotated_rectangle
+
+    c = np.asarray(minimum_rotated_rectangle(MultiPoint(p.outline)).exterior.coords)[:3]
+    s = np.hypot(*np.diff(c, axis=0).T)
+    return float(s.max()), float(s.min())
+
+
+def run_rectpack(parts: list[Part], gap: float) -> dict | None:
+    """rectpack MaxRectsBssf on each part's minimum-area rectangle (inflated by the gap)."""
+    try:
+        import rectpack
+    except ImportError:
+        print("  rectpack: not installed, skipped")
+        return None
+    t = time.perf_counter()
+    total, split = 0, {}
+    for colour, group in by_colour(parts).items():
+        packer = rectpack.newPacker(mode=rectpack.PackingMode.Offline, bin_algo=rectpack.PackingBin.BFF,
+                                    pack_algo=rectpack.MaxRectsBssf, rotation=True)
+        uw, uh = W - 2 * MARGIN + gap, H - 2 * MARGIN + gap
+        for i, p in enumerate(group):
+            a, b = min_rect(p)
+            if a + gap > max(uw, uh):
+                continue
+            packer.add_rect(int(np.ceil(b + gap)), int(np.ceil(a + gap)), rid=i)
+        packer.add_bin(int(uw), int(uh), count=float("inf"))
+        packer.pack()
+        split[colour] = len(packer)
+        total += len(packer)
+    dt = time.perf_counter() - t
+    return dict(sheets=total, split=split, util=sum(map(area, parts)) / (total * W * H), seconds=dt)
+
+
+def run_libnest2d(parts: list[Part], gap: float, rotations: int) -> dict | None:
+    """python-libnest2d NFP placer with first-fit selection, coordinates in 1/10 mm."""
+    try:
+        import pynest2d as n2d
+    except ImportError:
+        print("  python-libnest2d (pynest2d): not installed, skipped")
+        return None
+    s = 10.0
+    t = time.perf_counter()
+    total, split = 0, {}
+    for colour, group in by_colour(parts).items():
+        items = []
+        for p in group:
+            ring = np.round((p.outline - p.outline.mean(axis=0)) * s).astype(int)
+            items.append(n2d.Item([n2d.Point(int(x), int(y)) for x, y in ring[::-1]]))
+        cfg = n2d.NfpConfig()
+        cfg.rotations = [2 * np.pi * k / rotations for k in range(rotations)]
+        box = n2d.Box(int((W - 2 * MARGIN) * s), int((H - 2 * MARGIN) * s))
+        bins = n2d.nest(items, box, int(round(gap * s)), cfg)
+        split[colour] = bins
+        total += bins
+    dt = time.perf_counter() - t
+    return dict(sheets=total, split=split, util=sum(map(area, parts)) / (total * W * H), seconds=dt)
+
+
+def run_spyrrow(parts: list[Part], gap: float, rotation: str, step: float, seconds: float) -> dict | None:
+    """spyrrow strip packing per colour: strip of usable sheet width, density = part area / strip area."""
+    try:
+        import spyrrow
+    except ImportError:
+        print("  spyrrow: not installed, skipped")
+        return None
+    t = time.perf_counter()
+    lengths, part_area = {}, 0.0
+    per = max(1, int(round(seconds / max(1, len(by_colour(parts))))))
+    for colour, group in by_colour(parts).items():
+        kw = {"allowed_orientations": None} if rotation == "free" else (
+            {"allowed_orientations": [0.0, 180.0]} if rotation == "locked" else
+            {"allowed_orientations": list(np.arange(0.0, 360.0, step))})
+        items = [spyrrow.Item(p.id, [tuple(map(float, q)) for q in p.outline], demand=1, **kw) for p in group]
+        inst = spyrrow.StripPackingInstance(colour, W - 2 * MARGIN, items)
+        cfg = spyrrow.StripPackingConfig(total_computation_time=per, min_items_separation=gap, seed=0,
+                                         num_workers=2)
+        sol = inst.solve(cfg)
+        lengths[colour] = sol.width
+        part_area += sum(map(area, group))
+    dt = time.perf_counter() - t
+    strip_len = sum(lengths.values())
+    return dict(sheets=None, split={c: round(v / (H - 2 * MARGIN), 2) for c, v in lengths.items()},
+                util=part_area / (W * strip_len), equiv=part_area / ((W - 2 * MARGIN) * strip_len), seconds=dt,
+                bound=int(sum(np.ceil(v / (H - 2 * MARGIN)) for v in lengths.values())))
+
+
+def bench(name: str, parts: list[Part], gap: float, rotation: str, step: float, budget: float,
+          peer_seconds: float, peers: bool) -> None:
+    """Run every method on one part set and print a table."""
+    total = sum(map(area, parts))
+    print(f"\n## {name}: {len(parts)} parts, spacing {gap:g} mm, rotation {rotation}"
+          f"{'' if rotation != 'steps' else f' {step:g} deg'}, sheets {W:g} x {H:g} mm; "
+          f"part area = {total / (W * H):.2f} sheets")
+    rows = [("ours (skyline true shape)", run_ours(parts, gap, rotation, step, budget))]
+    if peers:
+        rows.append(("rectpack MaxRectsBssf (boxes)", run_rectpack(parts, gap)))
+        n_rot = 4 if rotation != "free" else 8
+        rows.append((f"python-libnest2d NFP ({n_rot} rot.)", run_libnest2d(parts, gap, n_rot)))
+        rows.append(("spyrrow strip (density; sheet-lengths)", run_spyrrow(parts, gap, rotation, step, peer_seconds)))
+    print(f"| {'method':40s} | sheets | {'per colour':30s} | utilisation | strip density | seconds |")
+    print(f"|{'-' * 42}|--------|{'-' * 32}|-------------|---------------|---------|")
+    for label, r in rows:
+        if r is None:
+            continue
+        sheets = f">={r['bound']}" if r["sheets"] is None else str(r["sheets"])
+        equiv = f"{100 * r['equiv']:12.1f}%" if "equiv" in r else f"{'-':>13s}"
+        print(f"| {label:40s} | {sheets:>6s} | {json.dumps(r['split']):30s} | {100 * r['util']:10.1f}% | {equiv} | "
+              f"{r['seconds']:7.1f} |")
+    print("utilisation = part area / (sheets x 1000 x 1600); strip density = part area / usable strip area "
+          "(ours: full sheets + used depth of each colour's last sheet); spyrrow 'sheets' = ceil(strip length / "
+          "1580) per colour, a lower bound for cutting its strip into sheets")
+
+
+def main() -> None:
+    """Parse arguments and run the benchmark."""
+    from synthparts import arc_bands, occa_like
+
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--set", choices=["occa", "arcs", "both"], default="both")
+    ap.add_argument("--parts", type=Path, help="JSON or NPZ file of parts to nest instead of the synthetic sets")
+    ap.add_argument("--budget", type=float, default=30.0, help="our time budget, s (deterministic evaluation budget)")
+    ap.add_argument("--peer-seconds", type=float, default=30.0, help="spyrrow time budget, s")
+    ap.add_argument("--spacing", type=float, default=None)
+    ap.add_argument("--rotation", choices=["free", "steps", "locked"], default=None)
+    ap.add_argument("--step", type=float, default=None)
+    ap.add_argument("--no-peers", action="store_true")
+    a = ap.parse_args()
+    peers = not a.no_peers
+    if a.parts:
+        bench(a.parts.name, load_parts(a.parts), a.spacing or 5.0, a.rotation or "free", a.step or 15.0,
+              a.budget, a.peer_seconds, peers)
+        return
+    if a.set in ("occa", "both"):
+        bench("Occa-like (84 rings + 112 open strips)", occa_like(), a.spacing or 5.0, a.rotation or "free",
+              a.step or 15.0, a.budget, a.peer_seconds, peers)
+    if a.set in ("arcs", "both"):
+        bench("curved arcs (research set)", arc_bands(), a.spacing or 3.0, a.rotation or "steps", a.step or 90.0,
+              a.budget, a.peer_seconds, peers)
+
+
+if __name__ == "__main__":
+    main()

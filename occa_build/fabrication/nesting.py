@@ -1,0 +1,320 @@
+"""True-shape nesting of strip parts on sheets: one colour per sheet, rotation only, deterministic."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Callable, Iterable, Literal, Sequence
+
+import numpy as np
+
+from occa_build.errors import UserError
+from occa_build.fabrication.nest_geometry import Profile, candidate_rotations, make_profile, transform
+from occa_build.fabrication.nest_skyline import SkylineSheet
+from occa_build.fabrication.parts import Part
+
+RotationMode = Literal["free", "steps", "locked"]
+Progress = Callable[[float, str], None]
+EVALUATIONS_PER_SECOND = 3000
+SPACING_EPS = 0.02
+
+
+class NestingError(UserError):
+    """The sheet settings leave no room to nest anything."""
+
+
+@dataclass(frozen=True)
+class SheetSpec:
+    """Sheet size and nesting rules, mm and degrees; spacing is between parts, kerf is added to it."""
+
+    width: float = 1000.0
+    height: float = 1600.0
+    margin: float = 10.0
+    spacing: float = 5.0
+    kerf: float = 0.0
+    rotation: RotationMode = "steps"
+    rotation_step: float = 15.0
+    time_budget: float = 30.0
+    resolution: float = 1.0
+
+    @property
+    def gap(self) -> float:
+        """Distance the nester keeps between parts."""
+        return self.spacing + self.kerf
+
+    def check(self) -> None:
+        """Raise NestingError for settings that cannot work."""
+        if min(self.width, self.height) - 2 * self.margin <= 0:
+            raise NestingError(f"sheet margin {self.margin:g} mm leaves no room on a "
+                               f"{self.width:g} x {self.height:g} mm sheet")
+        if self.rotation not in ("free", "steps", "locked"):
+            raise NestingError(f"sheet.rotation must be 'free', 'steps' or 'locked', not {self.rotation!r}")
+        if self.rotation == "steps" and not 0 < self.rotation_step <= 180:
+            raise NestingError(f"sheet.rotation_step must be in (0, 180], got {self.rotation_step:g}")
+        if self.spacing < 0 or self.kerf < 0 or self.time_budget <= 0 or self.resolution <= 0:
+            raise NestingError("sheet spacing/kerf must be >= 0, time_budget and resolution > 0")
+
+
+@dataclass(frozen=True)
+class Placement:
+    """Where a part goes: sheet index, rotation about the part origin (degrees CCW), then translation."""
+
+    part_id: str
+    sheet: int
+    rotation: float
+    dx: float
+    dy: float
+
+    def apply(self, points: np.ndarray) -> np.ndarray:
+        """Part-frame points to sheet coordinates."""
+        return transform(points, self.rotation, (self.dx, self.dy))
+
+
+@dataclass(frozen=True)
+class SheetLayout:
+    """One nested sheet and its fill."""
+
+    index: int
+    colour: str
+    width: float
+    height: float
+    placements: tuple[Placement, ...]
+    part_area: float
+
+    @property
+    def utilisation(self) -> float:
+        """Part area over sheet area."""
+        return self.part_area / (self.width * self.height)
+
+
+@dataclass(frozen=True)
+class Unplaced:
+    """A part that could not be nested, and why."""
+
+    part_id: str
+    colour: str
+    reason: str
+
+
+@dataclass(frozen=True)
+class NestResult:
+    """All sheets (inner colour first), every placement, and the parts left over."""
+
+    sheets: tuple[SheetLayout, ...]
+    unplaced: tuple[Unplaced, ...]
+    evaluations: int
+
+    @property
+    def placements(self) -> tuple[Placement, ...]:
+        """Placements of every sheet, sheet by sheet."""
+        return tuple(p for s in self.sheets for p in s.placements)
+
+    @property
+    def utilisation(self) -> float:
+        """Total part area over total sheet area."""
+        area = sum(s.width * s.height for s in self.sheets)
+        return sum(s.part_area for s in self.sheets) / area if area else 0.0
+
+    def placement_of(self, part_id: str) -> Placement:
+        """The placement of one part (KeyError if it was not placed)."""
+        for p in self.placements:
+            if p.part_id == part_id:
+                return p
+        raise KeyError(part_id)
+
+
+def placed_part(part: Part, placement: Placement) -> Part:
+    """The part moved onto its sheet (outline, holes and engraving transformed)."""
+    return replace(part, outline=placement.apply(part.outline), holes=placement.apply(part.holes),
+                   engraving=tuple(placement.apply(e) for e in part.engraving))
+
+
+def placed_parts(parts: Iterable[Part], result: NestResult) -> dict[int, list[Part]]:
+    """Transformed parts per sheet index, in placement order."""
+    by_id = {p.id: p for p in parts}
+    return {s.index: [placed_part(by_id[pl.part_id], pl) for pl in s.placements] for s in result.sheets}
+
+
+@dataclass
+class _Item:
+    """A part prepared for packing: its candidate rotation profiles."""
+
+    index: int
+    part: Part
+    area: float
+    length: float
+    bend: float
+    profiles: list[Profile]
+
+
+def _prepare(parts: Sequence[Part], spec: SheetSpec, u_axis: int) -> tuple[list[_Item], list[Unplaced]]:
+    """Profiles for every part at its candidate rotations; parts that fit no rotation are reported."""
+    from shapely import Polygon, get_coordinates
+
+    usable = (max(spec.width, spec.height) - 2 * spec.margin, min(spec.width, spec.height) - 2 * spec.margin)
+    if u_axis == 0:
+        usable = (spec.width - 2 * spec.margin, spec.height - 2 * spec.margin)
+    else:
+        usable = (spec.height - 2 * spec.margin, spec.width - 2 * spec.margin)
+    gap = spec.gap + SPACING_EPS
+    items, bad = [], []
+    for i, part in enumerate(parts):
+        outline = np.asarray(part.outline, float)
+        poly = Polygon(outline)
+        if len(outline) < 3 or not poly.is_valid or poly.area <= 0:
+            bad.append(Unplaced(part.id, part.colour, "outline is not a simple counter-clockwise polygon"))
+            continue
+        dilated = get_coordinates(poly.buffer(gap, quad_segs=16).exterior)[:-1] if gap > 0 else outline
+        rots = candidate_rotations(outline, spec.rotation, spec.rotation_step, u_axis, usable,
+                                   fine=spec.rotation != "locked")
+        if not rots:
+            ext = outline.max(axis=0) - outline.min(axis=0)
+            bad.append(Unplaced(part.id, part.colour,
+                                f"does not fit the usable {usable[1]:g} x {usable[0]:g} mm sheet area at any "
+                                f"allowed rotation (part spans about {max(ext):.0f} mm); split it or use "
+                                "larger sheets"))
+            continue
+        profiles = [make_profile(outline, dilated, r, u_axis, spec.resolution, t) for r, t in rots]
+        length = max(p.u_extent for p in profiles)
+        along = [p for p in profiles if p.tier == 0] or profiles
+        sagitta = min(p.v_extent for p in along) - poly.area / max(length, 1e-9)
+        items.append(_Item(i, part, float(poly.area), length, float(8 * sagitta / max(length, 1e-9) ** 2),
+                           profiles))
+    return items, bad
+
+
+def _pack(items: list[_Item], order: Sequence[int], spec: SheetSpec, u_axis: int,
+          gap_weight: float, window: int = 6) -> tuple[list[SkylineSheet], int]:
+    """Fill sheets one by one; each step places the best of the next ``window`` fitting parts."""
+    gap = spec.gap + SPACING_EPS
+    length = spec.height if u_axis == 1 else spec.width
+    depth = spec.width if u_axis == 1 else spec.height
+    columns = int(np.floor((length - 2 * spec.margin + 2 * gap) / spec.resolution + 1e-9))
+    sheets: list[SkylineSheet] = []
+    evaluations = 0
+    remaining = list(order)
+    while remaining:
+        sheet = SkylineSheet(columns, spec.resolution, spec.margin - gap, spec.margin - gap,
+                             depth - spec.margin, u_axis, spec.margin, length - spec.margin, gap, gap_weight)
+        dead: set[int] = set()
+        while remaining:
+            found = []
+            for pos, i in enumerate(remaining):
+                if i in dead:
+                    continue
+                spot = sheet.best(items[i].profiles)
+                evaluations += len(items[i].profiles)
+                if spot is None:
+                    dead.add(i)
+                else:
+                    found.append((spot.score, pos, i, spot))
+                    if len(found) >= window:
+                        break
+            if not found:
+                break
+            _, pos, i, spot = min(found, key=lambda f: (f[0], f[1]))
+            sheet.place(i, spot)
+            del remaining[pos]
+        if not sheet.items:
+            raise AssertionError(f"part {items[remaining[0]].part.id} fits no empty sheet")
+        sheets.append(sheet)
+    return sheets, evaluations
+
+
+def _cost(sheets: list[SkylineSheet], items: list[_Item]) -> tuple[int, float]:
+    """Fewer sheets first, then fuller early sheets (emptier last sheet)."""
+    fills = np.array([sum(items[i].area for i, _, _ in s.items) for s in sheets])
+    return len(sheets), -float(np.sum(fills ** 2)) / max(1.0, float(np.sum(fills)) ** 2)
+
+
+def _orders(items: list[_Item]) -> list[list[int]]:
+    """Deterministic starting orders: longest first, largest first, flattest first (curvature bands)."""
+    idx = list(range(len(items)))
+    by_len = sorted(idx, key=lambda i: (-round(items[i].length, 3), -items[i].area, items[i].part.id))
+    by_area = sorted(idx, key=lambda i: (-round(items[i].area, 1), items[i].part.id))
+    bands = np.quantile([it.bend for it in items], [0.25, 0.5, 0.75]) if items else []
+    by_bend = sorted(idx, key=lambda i: (int(np.searchsorted(bands, items[i].bend)), -round(items[i].length, 3),
+                                         items[i].part.id))
+    return [by_len, by_bend, by_area]
+
+
+def _nest_colour(parts: Sequence[Part], spec: SheetSpec, budget: int, progress: Progress | None,
+                 label: str) -> tuple[list[tuple[list[SkylineSheet], list[_Item]]], list[Unplaced], int]:
+    """Best packing of one colour within an evaluation budget."""
+    u_axis = 1 if spec.height >= spec.width else 0
+    items, bad = _prepare(parts, spec, u_axis)
+    if not items:
+        return [], bad, 0
+    rng = np.random.default_rng(20230)
+    spent = 0
+    best = None
+    candidates = [(o, w) for w in (2.0, 4.0, 1.0) for o in _orders(items)]
+    tried = 0
+    for order, weight in candidates:
+        sheets, ev = _pack(items, order, spec, u_axis, weight)
+        spent += ev
+        tried += 1
+        cost = _cost(sheets, items)
+        if best is None or cost < best[0]:
+            best = (cost, sheets, order, weight)
+        if progress:
+            progress(min(1.0, spent / budget), f"{label}: {len(best[1])} sheets")
+        if spent >= budget and tried >= 1:
+            break
+    while spent < budget and len(items) > 1:
+        cost0, sheets0, order0, weight = best
+        order = list(order0)
+        last = {i for i, _, _ in sheets0[-1].items}
+        movers = [k for k, i in enumerate(order) if i in last] or list(range(len(order)))
+        a = int(movers[rng.integers(len(movers))])
+        b = int(rng.integers(len(order)))
+        item = order.pop(a)
+        order.insert(min(b, a), item)
+        sheets, ev = _pack(items, order, spec, u_axis, weight)
+        spent += ev
+        cost = _cost(sheets, items)
+        if cost < cost0:
+            best = (cost, sheets, order, weight)
+        if progress:
+            progress(min(1.0, spent / budget), f"{label}: {len(best[1])} sheets")
+    return [(best[1], items)], bad, spent
+
+
+def nest(parts: Iterable[Part], spec: SheetSpec = SheetSpec(), progress: Progress | None = None,
+         max_evaluations: int | None = None) -> NestResult:
+    """Nest parts by colour (inner sheets first) within a deterministic evaluation budget.
+
+    The budget is ``max_evaluations`` or ``spec.time_budget * EVALUATIONS_PER_SECOND`` profile
+    evaluations, so results never depend on machine speed.
+    """
+    spec.check()
+    parts = list(parts)
+    ids = [p.id for p in parts]
+    if len(set(ids)) != len(ids):
+        dup = sorted({i for i in ids if ids.count(i) > 1})[0]
+        raise NestingError(f"part id {dup!r} appears more than once")
+    budget = int(max_evaluations if max_evaluations is not None else spec.time_budget * EVALUATIONS_PER_SECOND)
+    colours = sorted({p.colour for p in parts}, key=lambda c: (c != "inner", c != "outer", c))
+    share = {c: max(1, int(budget * sum(p.colour == c for p in parts) / max(1, len(parts)))) for c in colours}
+    layouts: list[SheetLayout] = []
+    unplaced: list[Unplaced] = []
+    spent = 0
+    for colour in colours:
+        group = [p for p in parts if p.colour == colour]
+        done = spent
+
+        def report(f: float, msg: str, _c=colour, _d=done) -> None:
+            if progress:
+                progress(min(1.0, (_d + f * share[_c]) / max(1, budget)), msg)
+
+        packs, bad, ev = _nest_colour(group, spec, share[colour], report if progress else None, colour)
+        spent += ev
+        unplaced += bad
+        for sheets, items in packs:
+            for sheet in sheets:
+                pls = tuple(Placement(items[i].part.id, len(layouts), float(prof.rotation % 360.0),
+                                      float(off[0]), float(off[1])) for i, prof, off in sheet.items)
+                area = sum(items[i].area for i, _, _ in sheet.items)
+                layouts.append(SheetLayout(len(layouts), colour, spec.width, spec.height, pls, area))
+    if progress:
+        progress(1.0, f"{len(layouts)} sheets")
+    return NestResult(tuple(layouts), tuple(unplaced), spent)

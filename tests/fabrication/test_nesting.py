@@ -1,0 +1,126 @@
+"""Nesting invariants: inside the sheet, spacing kept, never mirrored, colours apart, deterministic."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from shapely import Polygon, STRtree
+
+from occa_build.errors import UserError
+from occa_build.fabrication.nesting import NestingError, SheetSpec, nest, placed_parts
+from synthparts import occa_like, small_set, strip_part
+
+
+def signed_area(p: np.ndarray) -> float:
+    x, y = p[:, 0], p[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+
+
+def check_layout(parts, result, spec: SheetSpec, tol: float = 1e-6) -> None:
+    """Independent geometric checks of a nest result."""
+    by_id = {p.id: p for p in parts}
+    placed_ids = [pl.part_id for pl in result.placements]
+    unplaced = [u.part_id for u in result.unplaced]
+    assert sorted(placed_ids + unplaced) == sorted(by_id)
+    for sheet, moved in placed_parts(parts, result).items():
+        colours = {p.colour for p in moved}
+        assert colours == {result.sheets[sheet].colour}
+        polys = []
+        for p in moved:
+            orig = by_id[p.id]
+            assert signed_area(p.outline) == pytest.approx(signed_area(orig.outline), rel=1e-9)
+            assert signed_area(p.outline) > 0
+            x0, y0, x1, y1 = Polygon(p.outline).bounds
+            m = spec.margin
+            assert x0 >= m - tol and y0 >= m - tol and x1 <= spec.width - m + tol and y1 <= spec.height - m + tol
+            polys.append(Polygon(p.outline))
+        tree = STRtree(polys)
+        a, b = tree.query(polys, predicate="dwithin", distance=spec.gap - 1e-3)
+        pairs = {(i, j) for i, j in zip(a, b) if i < j}
+        assert not pairs, f"parts closer than {spec.gap} mm on sheet {sheet}: {pairs}"
+        area = sum(pl.area for pl in polys)
+        assert result.sheets[sheet].utilisation == pytest.approx(area / (spec.width * spec.height), rel=1e-6)
+
+
+def test_small_set_nests_validly():
+    parts = small_set()
+    spec = SheetSpec(spacing=5.0, kerf=0.2)
+    result = nest(parts, spec, max_evaluations=3000)
+    assert not result.unplaced
+    check_layout(parts, result, spec)
+    assert [s.colour for s in result.sheets] == sorted([s.colour for s in result.sheets], key=lambda c: c != "inner")
+
+
+@pytest.mark.parametrize("rotation,step", [("free", 15.0), ("steps", 30.0), ("locked", 15.0)])
+def test_rotation_modes(rotation, step):
+    parts = small_set(seed=5, n=10)
+    spec = SheetSpec(rotation=rotation, rotation_step=step, spacing=4.0)
+    result = nest(parts, spec, max_evaluations=2000)
+    check_layout(parts, result, spec)
+    rots = np.array([pl.rotation for pl in result.placements])
+    if rotation == "locked":
+        assert np.all(np.isclose(rots, 0.0) | np.isclose(rots, 180.0))
+    elif rotation == "steps":
+        assert np.allclose(np.round(rots / step) * step, rots)
+
+
+def test_nesting_is_deterministic():
+    parts = occa_like(seed=3, n_inner=10, n_outer=14)
+    spec = SheetSpec(rotation="free", time_budget=1.0)
+    a = nest(parts, spec)
+    b = nest(list(parts), spec)
+    assert a.placements == b.placements
+    assert a.evaluations == b.evaluations
+
+
+def test_multi_sheet_spacing_and_margin_on_many_parts():
+    parts = occa_like(seed=4, n_inner=24, n_outer=30)
+    spec = SheetSpec(rotation="free", spacing=5.0, margin=12.0, time_budget=1.0)
+    result = nest(parts, spec)
+    assert not result.unplaced
+    assert sum(s.colour == "inner" for s in result.sheets) >= 2
+    check_layout(parts, result, spec)
+    total = sum(abs(signed_area(p.outline)) for p in parts)
+    assert result.utilisation == pytest.approx(total / (len(result.sheets) * spec.width * spec.height), rel=1e-6)
+
+
+def test_true_shape_beats_bounding_boxes_for_curved_strips():
+    parts = [strip_part(f"W-{i:02d}", "outer", 1200, 40, radius=1500) for i in range(12)]
+    spec = SheetSpec(rotation="free", spacing=3.0, time_budget=0.5)
+    result = nest(parts, spec)
+    check_layout(parts, result, spec)
+    assert len(result.sheets) == 1  # twelve nested arcs; their boxes (1200 x ~160) would need two sheets
+
+
+def test_too_long_part_is_reported_not_placed():
+    parts = [strip_part("W-01", "outer", 2500, 60), strip_part("W-02", "outer", 600, 60)]
+    result = nest(parts, SheetSpec(), max_evaluations=500)
+    assert [u.part_id for u in result.unplaced] == ["W-01"]
+    assert "does not fit" in result.unplaced[0].reason
+    assert [pl.part_id for pl in result.placements] == ["W-02"]
+
+
+def test_diagonal_fit_when_allowed():
+    part = strip_part("W-01", "outer", 1750, 40)
+    free = nest([part], SheetSpec(rotation="free"), max_evaluations=200)
+    assert not free.unplaced
+    check_layout([part], free, SheetSpec(rotation="free"))
+    locked = nest([part], SheetSpec(rotation="locked"), max_evaluations=200)
+    assert [u.part_id for u in locked.unplaced] == ["W-01"]  # 1750 mm along x on a 1000 mm wide sheet
+
+
+def test_progress_callback_and_budget():
+    seen = []
+    parts = small_set(seed=7, n=8)
+    nest(parts, SheetSpec(), progress=lambda f, msg: seen.append((f, msg)), max_evaluations=400)
+    fracs = [f for f, _ in seen]
+    assert fracs and fracs[-1] == 1.0 and all(0.0 <= f <= 1.0 for f in fracs)
+    assert all(b >= a - 1e-12 for a, b in zip(fracs, fracs[1:]))
+
+
+def test_bad_settings_are_user_errors():
+    with pytest.raises(NestingError, match="margin"):
+        nest(small_set(n=2), SheetSpec(width=100, height=100, margin=60))
+    dup = small_set(n=2)
+    with pytest.raises(UserError, match="more than once"):
+        nest([dup[0], dup[0]], SheetSpec())
