@@ -1,11 +1,13 @@
 """Form-finding: true area minimisation with the boundary fixed, and zero-length springs.
 
-``relax_minimal`` alternates (1) a Pinkall-Polthier step restricted to the vertex normals --
-minimise the cotan Dirichlet energy of the current surface over normal offsets, one sparse SPD
-solve -- which decides where the surface is, with (2) a tangential fairing step (umbrella
-displacement projected onto the tangent plane) which decides where the vertices sit on it, so
-quads stay even for strips. At the fixed point the normal component of the area gradient is
-zero: a discrete minimal surface.
+``relax_minimal`` is a damped Pinkall-Polthier iteration: each step solves one sparse SPD system
+``(K + mu M) d = -grad A`` (``K`` the cotan Laplacian, ``M`` vertex areas), a descent direction
+for the true area, accepted only if it lowers the area, folds no face and moves no vertex more
+than a fraction of its edge length (``mu`` is raised until it does and lowered after easy
+steps). It first moves all coordinates, following the area-decreasing path into the nearest
+minimum; then only along vertex normals, with a tangential fairing move that keeps quads even
+for strips -- the discrete area alone degenerates quads tangentially. At the fixed point the
+normal component of the area gradient is zero: a discrete minimal surface.
 
 Curvature is reported scale-free as ``|H| * L`` with ``H`` the mean curvature (mean of the
 principal curvatures) and ``L = sqrt(area)`` of the current surface.
@@ -116,128 +118,167 @@ def _curvature(
     return np.abs(h[free]) * scale, scale, normals
 
 
-def _faults(x: np.ndarray, faces: np.ndarray, min_area: float, ref_normal: np.ndarray) -> np.ndarray:
-    """Faces that are tiny (below ``min_area``) or folded against their previous normal."""
-    fa = face_vector_areas(x, faces)
-    area = np.linalg.norm(fa, axis=1)
-    return (area < min_area) | (np.einsum("ij,ij->i", fa, ref_normal) <= 0.0)
+def _vertex_edge_length(x: np.ndarray, e: np.ndarray) -> np.ndarray:
+    """Mean length of the edges at each vertex (the local mesh size)."""
+    length = np.linalg.norm(x[e[:, 1]] - x[e[:, 0]], axis=1)
+    n = len(x)
+    total = np.bincount(e[:, 0], length, n) + np.bincount(e[:, 1], length, n)
+    return total / np.maximum(np.bincount(e.reshape(-1), minlength=n), 1)
 
 
-def _collapse_error(x: np.ndarray, faces: np.ndarray, bad: np.ndarray, iteration: int) -> SurfaceCollapseError:
-    """The exception explaining a pinch: where, and what to change."""
+def _collapse_error(x: np.ndarray, faces: np.ndarray, bad: np.ndarray, iteration: int, why: str) -> SurfaceCollapseError:
+    """The exception explaining a pinch: what happened, where, and what to change."""
     f = int(np.flatnonzero(bad)[0])
     where = x[faces[f]].mean(axis=0)
     return SurfaceCollapseError(
-        f"the film pinched during relaxation (iteration {iteration}): {int(bad.sum())} faces "
-        f"collapsed or folded, e.g. face {f} near ({where[0]:.4g}, {where[1]:.4g}, {where[2]:.4g}). "
-        "A soap film cannot span these boundaries with this topology: they are too far apart for "
-        f"their size (two coaxial rings of radius R hold a catenoid only for separation < "
-        f"{CATENOID_CRITICAL_RATIO:.4f} R). Move the boundary rings closer, make them larger, or "
-        "shorten the branches / enlarge the pipe radius."
+        f"the film pinched during relaxation (iteration {iteration}): {why} ({int(bad.sum())} faces, "
+        f"e.g. face {f} near ({where[0]:.4g}, {where[1]:.4g}, {where[2]:.4g})). The area kept falling "
+        "by shrinking part of the surface to nothing, so no stable soap film spans these boundaries "
+        "with this topology: they are too far apart for their size (two coaxial rings of radius R "
+        f"hold a catenoid only for separation < {CATENOID_CRITICAL_RATIO:.4f} R; a pipe leg of "
+        "radius r holds only if it is not much longer than r). Move the boundary rings closer, make "
+        "them larger, or shorten the branches / enlarge the pipe radius."
     )
 
 
-def _safe_move(
-    x: np.ndarray, target: np.ndarray, faces: np.ndarray, min_area: float, ref_normal: np.ndarray,
-    iteration: int, halvings: int = 6,
-) -> np.ndarray:
-    """Move towards ``target``, halving the step while faces fold; raise if even tiny steps do."""
-    step = target - x
-    for _ in range(halvings + 1):
-        cand = x + step
-        bad = _faults(cand, faces, min_area, ref_normal)
-        if not bad.any():
-            return cand
-        step = 0.5 * step
-    raise _collapse_error(cand, faces, bad, iteration)
+def _normal_system(L: sp.csr_matrix, normals: np.ndarray, pattern: LaplacianPattern) -> sp.csr_matrix:
+    """``N^T L N``: the Dirichlet energy of normal offsets ``t`` (x + t n)."""
+    data = L.data * np.einsum("ij,ij->i", normals[pattern.rows], normals[pattern.indices])
+    return sp.csr_matrix((data, pattern.indices, pattern.indptr), shape=L.shape)
 
 
-def _unit_face_normals(x: np.ndarray, faces: np.ndarray) -> np.ndarray:
+@dataclass
+class _State:
+    """Per-iteration quantities of the current positions."""
+
+    x: np.ndarray
+    L: sp.csr_matrix
+    gradient: np.ndarray
+    normals: np.ndarray
+    face_areas: np.ndarray
+    area: float
+    residual: float
+
+
+def _state(x: np.ndarray, faces: np.ndarray, free: np.ndarray, pattern: LaplacianPattern) -> _State:
+    """Cotan Laplacian, area gradient ``L x``, normals and max |H| * L of positions ``x``."""
+    L = cotan_laplacian(pattern, x)
+    h, _, normals = _curvature(L, x, faces, free)
     fa = face_vector_areas(x, faces)
-    return fa / np.maximum(np.linalg.norm(fa, axis=1), 1e-300)[:, None]
+    return _State(x, L, L @ x, normals, fa, mesh_area(x, faces), float(h.max(initial=0.0)))
 
 
-def _normal_step(
-    L: sp.csr_matrix, x: np.ndarray, normals: np.ndarray, free: np.ndarray, pattern: LaplacianPattern
-) -> np.ndarray:
-    """Normal offsets t minimising the Dirichlet energy of x + t n (fixed vertices t = 0)."""
-    rows, cols = pattern.rows, pattern.indices
-    data = L.data * np.einsum("ij,ij->i", normals[rows], normals[cols])
-    m = sp.csr_matrix((data, cols, pattern.indptr), shape=L.shape)
+def _damped_step(
+    st: _State, faces: np.ndarray, free: np.ndarray, pattern: LaplacianPattern, edge_list: np.ndarray,
+    full: bool, mu: float, mu_floor: float, step_limit: float,
+) -> tuple[np.ndarray, float]:
+    """Accepted positions and damping after one Levenberg-Marquardt-damped Pinkall-Polthier step.
+
+    Solves ``(K + mu M) d = -grad`` with ``K`` the cotan Laplacian (``full``) or its restriction
+    to vertex normals, ``M`` the vertex areas. ``mu`` grows until the step moves no vertex by
+    more than ``step_limit`` local edge lengths, folds no face and lowers the true area
+    (Armijo); it shrinks again after easy steps, so near the minimum this is the undamped
+    Pinkall-Polthier iteration. Returns ``(None, mu)`` when no damping gives such a step.
+    """
     idx = np.flatnonzero(free)
-    mff = m[idx][:, idx].tocsc()
-    rhs = -np.einsum("ij,ij->i", normals, L @ x)[idx]
-    t = np.zeros(len(x))
-    t[idx] = spla.spsolve(mff, rhs, permc_spec="MMD_AT_PLUS_A")
-    return t
+    x = st.x
+    va = vertex_areas(x, faces)[idx]
+    h = _vertex_edge_length(x, edge_list)
+    K = st.L if full else _normal_system(st.L, st.normals, pattern)
+    kff = K[idx][:, idx]
+    rhs = -st.gradient[idx] if full else -np.einsum("ij,ij->i", st.normals, st.gradient)[idx]
+    while mu < 1e12 * mu_floor:
+        sol = spla.spsolve((kff + sp.diags(mu * va)).tocsc(), rhs, permc_spec="MMD_AT_PLUS_A")
+        d = np.zeros_like(x)
+        d[idx] = sol if full else sol[:, None] * st.normals[idx]
+        reach = float((np.linalg.norm(d, axis=1) / h).max())
+        cand = x + d
+        if reach <= step_limit and not np.any(np.einsum("ij,ij->i", face_vector_areas(cand, faces), st.face_areas) <= 0):
+            if mesh_area(cand, faces) <= st.area + 1e-4 * float(np.sum(st.gradient * d)):
+                mu = mu / 3.0 if reach < 0.5 * step_limit else mu
+                return cand, (0.0 if mu < mu_floor else mu)
+        mu = max(4.0 * mu, mu_floor)
+    return None, mu
 
 
-def _harmonic_step(L: sp.csr_matrix, x: np.ndarray, free: np.ndarray) -> np.ndarray:
-    """Pinkall-Polthier step: positions harmonic in the current surface's metric, boundary held."""
-    idx, fix = np.flatnonzero(free), np.flatnonzero(~free)
-    lf = L[idx]
-    out = x.copy()
-    out[idx] = spla.spsolve(lf[:, idx].tocsc(), -(lf[:, fix] @ x[fix]), permc_spec="MMD_AT_PLUS_A")
-    return out
+def _faired(x: np.ndarray, faces: np.ndarray, free: np.ndarray, fair: tuple[np.ndarray, np.ndarray], weight: float) -> np.ndarray:
+    """Positions after one tangential fairing move (halved while it would fold a face)."""
+    n = vertex_normals(x, faces)
+    d = _fairing_move(x, *fair)
+    d -= np.einsum("ij,ij->i", d, n)[:, None] * n
+    d = weight * np.where(free[:, None], d, 0.0)
+    ref = face_vector_areas(x, faces)
+    for _ in range(8):
+        cand = x + d
+        if not np.any(np.einsum("ij,ij->i", face_vector_areas(cand, faces), ref) <= 0):
+            return cand
+        d = 0.5 * d
+    return x
 
 
 def relax_minimal(
     mesh: QuadMesh,
     tol: float = 1e-6,
-    max_iterations: int = 200,
+    max_iterations: int = 400,
     tangential_weight: float = 0.5,
-    tangential_iterations: int = 20,
+    tangential_iterations: int | None = None,
     collapse_ratio: float = 0.02,
     harmonic: bool = False,
+    step_limit: float = 0.5,
+    switch: float = 1e-3,
 ) -> tuple[np.ndarray, RelaxInfo]:
     """Area-minimising relaxation with ``mesh.fixed`` held; stops when max |H| * L < ``tol``.
 
-    ``tangential_weight`` in [0, 1] scales the tangential fairing move applied in the first
-    ``tangential_iterations`` iterations (0 gives a pure normal Pinkall-Polthier iteration);
-    later iterations move along normals only, so the residual converges. Raises SurfaceCollapseError when faces collapse
-    or fold (no film spans the boundary), ValueError when nothing is fixed.
+    Phase 1 takes damped full-position Pinkall-Polthier steps (preconditioned descent on the
+    true area, every vertex moving at most ``step_limit`` local edge lengths) so the surface
+    follows the area-decreasing path from the input instead of jumping past a local minimum.
+    Once an iteration lowers the area by less than ``switch`` (relative), phase 2 moves only
+    along vertex normals (damped, same acceptance tests) and evens the quads by a tangential
+    fairing move of ``tangential_weight`` (for at most ``tangential_iterations`` iterations;
+    0 disables it); its fixed point has zero normal area gradient. ``harmonic=True`` stays in
+    phase 1. Raises SurfaceCollapseError when a face shrinks below ``collapse_ratio`` of its
+    input area or no step can lower the area without folding faces (no film spans the
+    boundary), ValueError when nothing is fixed or a face has zero area.
     """
     free = ~mesh.fixed
     if free.all():
         raise ValueError("relaxation needs fixed boundary vertices; nothing is fixed")
     faces = mesh.faces
     x0 = mesh.vertices
-    x = x0.copy()
-    pattern = laplacian_pattern(faces, len(x))
-    fair_edges, fair_family = _edge_families(faces)
-    fa0 = face_vector_areas(x0, faces)
-    ref_area = np.linalg.norm(fa0, axis=1)
-    if np.any(ref_area <= 0):
-        raise ValueError(f"face {int(np.argmin(ref_area))} has zero area in the input mesh")
-    if np.any(ref_area <= 0):
-        raise ValueError(f"face {int(np.argmin(ref_area))} has zero area in the input mesh")
-    ref_normal = fa0 / ref_area[:, None]
-    min_area = collapse_ratio * float(np.median(ref_area))
-    residuals: list[float] = []
-    converged = False
-    it = 0
+    pattern = laplacian_pattern(faces, len(x0))
+    edge_list, family = _edge_families(faces)
+    area0 = np.linalg.norm(face_vector_areas(x0, faces), axis=1)
+    if np.any(area0 <= 0):
+        raise ValueError(f"face {int(np.argmin(area0))} has zero area in the input mesh")
+    mu_floor = 1e-9 / float(np.median(_vertex_edge_length(x0, edge_list))) ** 2
+    mu = 1e9 * mu_floor
+    fair_left = max_iterations if tangential_iterations is None else tangential_iterations
+    st = _state(x0.copy(), faces, free, pattern)
+    residuals = [st.residual]
+    full, converged, it = True, False, 0
     while True:
-        L = cotan_laplacian(pattern, x)
-        h, _, normals = _curvature(L, x, faces, free)
-        residuals.append(float(h.max(initial=0.0)))
-        if residuals[-1] < tol:
+        if st.residual < tol:
             converged = True
             break
         if it >= max_iterations:
             break
         it += 1
-        if harmonic:
-            target = _harmonic_step(L, x, free)
-        else:
-            target = x + _normal_step(L, x, normals, free, pattern)[:, None] * normals
-        x = _safe_move(x, target, faces, min_area, ref_normal, it)
-        if tangential_weight > 0 and it <= tangential_iterations:
-            n = vertex_normals(x, faces)
-            d = _fairing_move(x, fair_edges, fair_family)
-            d -= np.einsum("ij,ij->i", d, n)[:, None] * n
-            x = _safe_move(x, x + tangential_weight * np.where(free[:, None], d, 0.0), faces, min_area, ref_normal, it)
-        ref_normal = _unit_face_normals(x, faces)
-    return x, _info(x, x0, faces, free, residuals, it, converged, "minimal")
+        x, mu = _damped_step(st, faces, free, pattern, edge_list, full, mu, mu_floor, step_limit)
+        if x is None:
+            worst = np.linalg.norm(st.face_areas, axis=1) / area0
+            raise _collapse_error(st.x, faces, worst <= worst.min(), it, "no step lowers the area without folding faces")
+        if not full and tangential_weight > 0 and fair_left > 0:
+            x = _faired(x, faces, free, (edge_list, family), tangential_weight)
+            fair_left -= 1
+        shrunk = np.linalg.norm(face_vector_areas(x, faces), axis=1) < collapse_ratio * area0
+        if shrunk.any():
+            raise _collapse_error(x, faces, shrunk, it, f"faces shrank below {collapse_ratio:g} of their area")
+        previous = st.area
+        st = _state(x, faces, free, pattern)
+        residuals.append(st.residual)
+        if full and not harmonic and previous - st.area < switch * st.area:
+            full = False
+    return st.x, _info(st.x, x0, faces, free, residuals, it, converged, "minimal")
 
 
 def _info(

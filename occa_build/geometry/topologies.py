@@ -211,3 +211,23 @@ def occa(
 
     nodes, branches = occa_network(side, leg)
     return pipe_network(nodes, branches, radius, sides, segments)
+
+
+STAR_CRITICAL_LENGTH_RATIO = (1.1, 1.2)
+
+
+def pipe_star(legs: int = 3, length: float = 500.0, radius: float = 500.0, sides: int = 8,
+              segments: int = 4) -> Base:
+    """A planar star of ``legs`` equal pipes from one junction, open ends fixed (pipe-network sample).
+
+    ``length`` runs from the junction centre to each open ring. A soap film spans it only while
+    ``length / radius`` stays small: for three legs it relaxes up to 1.1 and pinches from 1.2
+    (``STAR_CRITICAL_LENGTH_RATIO``, measured; two legs are a catenoid, limit 0.663). The
+    default 1.0 is a metre-wide tripod.
+    """
+    from occa_build.geometry.pipes import pipe_network
+
+    ang = 2.0 * np.pi * np.arange(legs) / legs
+    ends = length * np.stack([np.cos(ang), np.sin(ang), np.zeros(legs)], axis=1)
+    nodes = np.concatenate([np.zeros((1, 3)), ends])
+    return pipe_network(nodes, [(0, i + 1) for i in range(legs)], radius, sides, segments)
