@@ -19,12 +19,12 @@ METRICS: tuple[tuple[str, str], ...] = (
     ("quads", "model.quads"),
     ("area_m2", "relax.area"),
     ("max_curvature", "relax.max_curvature"),
-    ("rivets", "fabrication.rivets"),
-    ("parts", "fabrication.parts"),
-    ("sheets", "nesting.sheets"),
-    ("utilization", "nesting.utilization"),
+    ("rivets", "rivets"),
+    ("parts", "parts"),
+    ("sheets", "sheets"),
+    ("utilization", "utilization"),
     ("mass_kg", "nesting.mass_kg"),
-    ("cut_minutes", "nesting.machine_minutes"),
+    ("cut_minutes", "cutting.machine_minutes"),
 )
 
 

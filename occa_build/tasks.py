@@ -180,7 +180,7 @@ def fabrication(p: Any, subdivided: Artifact, relaxed: Artifact) -> Artifact:
     arrays.update({f"rivets.{k}": getattr(result.rivets, k) for k in _RIVET_FIELDS})
     data.update({
         "tags": list(result.tags),
-        "strips": list(result.strip_summaries),
+        "strip_summaries": list(result.strip_summaries),
         "hole_labels": [list(h) for h in result.hole_labels],
         "singular_vertices": [s if isinstance(s, dict) else str(s) for s in result.strips.singular],
     })
@@ -188,11 +188,117 @@ def fabrication(p: Any, subdivided: Artifact, relaxed: Artifact) -> Artifact:
     files["model/layers.glb"] = glb.layers_glb(result.parts, result.unfolds, result.rivets, params.thickness,
                                                params.gap, params.rivet_diameter)
     counts = dict(result.counts)
-    report = {"strips": {k.split(".", 1)[1]: v for k, v in counts.items() if k.startswith("strips.")},
-              "fabrication": {**{k: v for k, v in counts.items() if not k.startswith("strips.")},
-                              "distortion": result.report,
-                              "parts_list": list(result.distortion)}}
+    report = {
+        "strips": {k.split(".", 1)[1]: v for k, v in counts.items() if k.startswith("strips.")},
+        **{k: counts[k] for k in ("rivets", "parts", "splices", "closure_tabs", "singular_vertices", "holes")},
+        "fabrication": {"counts": {k: v for k, v in counts.items() if not k.startswith("strips.")},
+                        "distortion": result.report, "per_part": list(result.distortion),
+                        "singular_vertices": data["singular_vertices"]},
+    }
     return Artifact(data=data, arrays=arrays, files=files, report=report)
+
+
+def _parts(fabrication: Artifact) -> list[Any]:
+    from occa_build.fabrication.parts import unpack_parts
+
+    return unpack_parts(fabrication.arrays, fabrication.data)
+
+
+def _material_cutter(p: Any) -> tuple[Any, Any]:
+    from occa_build.fabrication.materials import Cutter, check_safety, find_material
+
+    m, c = p.material, p.cutter
+    material = find_material(m.name, density=m.density, thickness=m.thickness)
+    cutter = Cutter(kind=c.kind, kerf=c.kerf, tool_diameter=c.tool_diameter, min_hole=c.min_hole,
+                    cut_speed=c.cut_speed, engrave_speed=c.engrave_speed,
+                    fume_extraction_rated=c.fume_extraction_rated)
+    check_safety(material, cutter)
+    return material, cutter
+
+
+def nesting(p: Any, fabrication: Artifact) -> Artifact:
+    """True-shape nesting of the parts on sheets, inner and outer colours apart."""
+    from dataclasses import asdict
+
+    from occa_build.fabrication import machine
+    from occa_build.fabrication.materials import prepare_parts
+    from occa_build.fabrication.nesting import SheetSpec, nest
+
+    material, cutter = _material_cutter(p)
+    parts = prepare_parts(_parts(fabrication), cutter)
+    sh = p.sheet
+    spec = SheetSpec(width=sh.width, height=sh.height, margin=sh.margin, spacing=sh.spacing, kerf=cutter.gap,
+                     rotation=sh.rotation, rotation_step=sh.rotation_step, time_budget=sh.time_budget)
+    res = nest(parts, spec)
+    use = machine.material_use(res, material, p.material.thickness)
+    data = {"sheets": [asdict(s) for s in res.sheets], "unplaced": [asdict(u) for u in res.unplaced],
+            "evaluations": res.evaluations}
+    report = {
+        "sheets": len(res.sheets),
+        "utilization": round(res.utilisation, 6),
+        "nesting": {
+            "per_sheet": [{"sheet": s.index + 1, "colour": s.colour, "parts": len(s.placements),
+                           "utilization": round(s.utilisation, 6)} for s in res.sheets],
+            "unplaced": [asdict(u) for u in res.unplaced],
+            "material": {"name": material.name, "thickness_mm": p.material.thickness,
+                         "density_kg_m3": material.density, "per_colour": [asdict(u) for u in use]},
+            "mass_kg": round(sum(u.sheet_mass_kg for u in use), 4),
+            "parts_mass_kg": round(sum(u.part_mass_kg for u in use), 4),
+        },
+    }
+    return Artifact(data=data, report=report)
+
+
+def _nest_result(nesting: Artifact) -> Any:
+    from occa_build.fabrication.nesting import NestResult, Placement, SheetLayout, Unplaced
+
+    sheets = tuple(SheetLayout(**{**s, "placements": tuple(Placement(**q) for q in s["placements"])})
+                   for s in nesting.data["sheets"])
+    return NestResult(sheets, tuple(Unplaced(**u) for u in nesting.data["unplaced"]), nesting.data["evaluations"])
+
+
+def cutfiles(p: Any, fabrication: Artifact, nesting: Artifact) -> Artifact:
+    """One DXF (R2010, mm), SVG and PNG per sheet, and machine time per sheet."""
+    from dataclasses import asdict
+
+    from occa_build.fabrication import cutfiles as cf
+    from occa_build.fabrication import machine
+    from occa_build.fabrication.materials import prepare_parts
+
+    _, cutter = _material_cutter(p)
+    parts = prepare_parts(_parts(fabrication), cutter)
+    res = _nest_result(nesting)
+    files: dict[str, bytes] = {}
+    times = []
+    formats = p.outputs.cut_formats
+    for d in cf.drawings(parts, res, cutter):
+        stem = f"cut/{cf.sheet_name(d)}"
+        if "dxf" in formats:
+            files[f"{stem}.dxf"] = cf.dxf_bytes(d)
+        if "svg" in formats:
+            files[f"{stem}.svg"] = cf.svg_text(d).encode("utf-8")
+        if "png" in formats:
+            files[f"{stem}.png"] = cf.png_bytes(d)
+        times.append(machine.sheet_time(d, cutter))
+    lengths: dict[str, float] = {}
+    for t in times:
+        for layer, mm in t.lengths.items():
+            lengths[layer] = lengths.get(layer, 0.0) + mm
+    report = {"cutting": {
+        "cutter": cutter.kind,
+        "per_sheet": [asdict(t) for t in times],
+        "length_mm": {k: round(v, 1) for k, v in sorted(lengths.items())},
+        "machine_minutes": round(sum(t.seconds for t in times) / 60.0, 2),
+    }}
+    return Artifact(files=files, report=report)
+
+
+def bom(p: Any, fabrication: Artifact, nesting: Artifact) -> Artifact:
+    """bom.csv: one row per part with its colour, group, length, holes, sheet and position."""
+    from occa_build.fabrication import machine
+
+    rows = machine.bom_rows(_parts(fabrication), _nest_result(nesting))
+    return Artifact(files={"bom.csv": machine.bom_csv(rows).encode("utf-8")})
 
 
 TASKS: tuple[Task, ...] = (
@@ -204,11 +310,18 @@ TASKS: tuple[Task, ...] = (
          doc="minimal-surface relaxation with the boundary fixed"),
     Task("model", model, version=1, reads=("outputs.model", "relax.tolerance"), deps=("subdivided", "relaxed"),
          libs=("numpy", "trimesh"), doc="surface model files (OBJ with quads, GLB, convergence plot)"),
-    Task("fabrication", fabrication, version=1,
+    Task("fabrication", fabrication, version=2,
          reads=("strips", "material.thickness", "rivets.diameter", "rivets.edge_clearance", "rivets.lap_rivets",
                 "tags", "sheet.width", "sheet.height", "sheet.margin"),
          deps=("subdivided", "relaxed"), libs=("numpy", "shapely", "trimesh"),
          doc="strips, layers, rivets, tags, unrolled parts with closure tabs and splices"),
+    Task("nesting", nesting, version=2, reads=("sheet", "cutter", "material"), deps=("fabrication",),
+         libs=("numpy", "shapely", "opencv-contrib-python-headless"), doc="true-shape nesting on sheets"),
+    Task("cutfiles", cutfiles, version=2, reads=("cutter", "material", "outputs.cut_formats"),
+         deps=("fabrication", "nesting"), libs=("numpy", "ezdxf", "opencv-contrib-python-headless", "shapely"),
+         doc="DXF, SVG and PNG per sheet; machine time"),
+    Task("bom", bom, version=1, deps=("fabrication", "nesting"), libs=("shapely",),
+         doc="bill of materials (bom.csv)"),
 )
 
 

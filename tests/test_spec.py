@@ -91,9 +91,11 @@ def test_toml_syntax_error_has_line_and_column(project_file):
 def test_face_budget_refused_before_allocation(project_file):
     msg = error_of(project_file, "[topology]\naround = 2000\nalong = 2000\n")  # 4e6 quads
     assert msg.startswith("occa.toml:1: topology: makes 4,000,000 quads, over limits.max_faces")
-    steps = ", ".join(['"catmull-clark"'] * 6)
+    base = Project().topology.base_faces()
+    levels = next(k for k in range(1, 20) if base * 4**k > Project().limits.max_faces)
+    steps = ", ".join(['"catmull-clark"'] * levels)
     msg = error_of(project_file, f"[subdivision]\nsteps = [{steps}]\n")
-    assert msg.startswith(f"occa.toml:2: subdivision.steps: would make {64 * 32 * 4**6:,} quads")
+    assert msg.startswith(f"occa.toml:2: subdivision.steps: would make {base * 4**levels:,} quads")
 
 
 def test_paths_may_not_escape_the_project_folder(project_file, tmp_path):

@@ -157,9 +157,21 @@ def _dxf_text(drawing: SheetDrawing) -> str:
             msp.add_circle(tuple(e.points[0]), e.radius, dxfattribs=attribs)
         else:
             msp.add_point(tuple(e.points[0]), dxfattribs=attribs)
+    _register_classes_in_order(doc)
     stream = io.StringIO()
     doc.write(stream)
     return stream.getvalue()
+
+
+def _register_classes_in_order(doc: object) -> None:
+    """Register the CLASSES ezdxf adds on write, in sorted order (it iterates a set, whose order
+    follows PYTHONHASHSEED), so the CLASSES section is the same in every process."""
+    from ezdxf.sections.classes import REQ_R2004, REQUIRED_CLASSES
+
+    for name in REQUIRED_CLASSES.get(doc.dxfversion, REQ_R2004):
+        doc.classes.add_class(name)
+    for name in sorted(doc.entitydb.dxf_types_in_use()):
+        doc.classes.add_class(name)
 
 
 def dxf_bytes(drawing: SheetDrawing) -> bytes:

@@ -220,6 +220,9 @@ def _pack(items: list[_Item], order: Sequence[int], spec: SheetSpec, u_axis: int
     return sheets, evaluations
 
 
+STALL_LIMIT = 200  # local-search moves without one sheet fewer before giving up (deterministic)
+
+
 def _cost(sheets: list[SkylineSheet], items: list[_Item]) -> tuple[int, float]:
     """Fewer sheets first, then fuller early sheets (emptier last sheet)."""
     fills = np.array([sum(items[i].area for i, _, _ in s.items) for s in sheets])
@@ -260,7 +263,10 @@ def _nest_colour(parts: Sequence[Part], spec: SheetSpec, budget: int, progress: 
             progress(min(1.0, spent / budget), f"{label}: {len(best[1])} sheets")
         if spent >= budget and tried >= 1:
             break
-    while spent < budget and len(items) > 1:
+    usable = (spec.width - 2 * spec.margin) * (spec.height - 2 * spec.margin)
+    lower = int(np.ceil(sum(it.area for it in items) / usable - 1e-9))
+    stall = 0
+    while spent < budget and len(items) > 1 and len(best[1]) > lower and stall < STALL_LIMIT:
         cost0, sheets0, order0, weight = best
         order = list(order0)
         last = {i for i, _, _ in sheets0[-1].items}
@@ -272,6 +278,7 @@ def _nest_colour(parts: Sequence[Part], spec: SheetSpec, budget: int, progress: 
         sheets, ev = _pack(items, order, spec, u_axis, weight)
         spent += ev
         cost = _cost(sheets, items)
+        stall = 0 if cost[0] < cost0[0] else stall + 1
         if cost < cost0:
             best = (cost, sheets, order, weight)
         if progress:

@@ -178,3 +178,23 @@ def test_machine_estimates_and_bom(job):
     lines = text.splitlines()
     assert lines[0].startswith("id,colour,group") and len(lines) == len(parts) + 1
     assert text == bom_csv(bom_rows(parts, result))
+
+
+def test_dxf_bytes_do_not_depend_on_the_hash_seed(tmp_path):
+    """ezdxf iterates a set when it adds CLASSES; the bytes must still match across processes."""
+    import os
+    import subprocess
+    import sys
+
+    script = (
+        "import hashlib, sys; sys.path.insert(0, %r);"
+        "from synthparts import small_set;"
+        "from occa_build.fabrication.cutfiles import drawings, dxf_bytes;"
+        "from occa_build.fabrication.materials import Cutter;"
+        "from occa_build.fabrication.nesting import SheetSpec, nest;"
+        "parts = small_set(); res = nest(parts, SheetSpec(time_budget=0.2));"
+        "print(hashlib.sha256(b''.join(dxf_bytes(d) for d in drawings(parts, res, Cutter()))).hexdigest())"
+    ) % os.path.dirname(__file__)
+    digests = {subprocess.run([sys.executable, "-c", script], env={**os.environ, "PYTHONHASHSEED": str(seed)},
+                              capture_output=True, text=True, check=True).stdout for seed in range(1, 9)}
+    assert len(digests) == 1
