@@ -1,0 +1,94 @@
+"""The whole catenoid build read back with independent readers: DXF (ezdxf + shapely), BOM, report."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from pathlib import Path
+
+import pytest
+
+from conftest import ROOT
+from occa_build import driver, tasks
+from occa_build.engine.store import Store
+from occa_build.load import load
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory) -> Path:
+    tmp = tmp_path_factory.mktemp("catenoid")
+    loaded = load(ROOT / "projects" / "catenoid.toml")
+    out = tmp / "out"
+    driver.build_project(loaded, tasks.graph(), Store(tmp / "cache"), out)
+    return out
+
+
+def test_dxf_read_back_every_part_once_inside_and_apart(built):
+    import ezdxf
+    from shapely.geometry import Polygon, box
+
+    spec = load(ROOT / "projects" / "catenoid.toml").spec
+    report = json.loads((built / "report.json").read_text())
+    bom = list(csv.DictReader(io.StringIO((built / "bom.csv").read_text())))
+    dxfs = sorted((built / "cut").glob("*.dxf"))
+    assert len(dxfs) == report["sheets"] >= 1
+    outlines, circles = [], 0
+    for path in dxfs:
+        doc = ezdxf.readfile(path)
+        assert doc.header["$INSUNITS"] == 4 and doc.header["$MEASUREMENT"] == 1
+        assert doc.dxfversion == "AC1024"  # R2010
+        auditor = doc.audit()
+        assert not auditor.has_errors and not auditor.has_fixes
+        msp = doc.modelspace()
+        assert not list(msp.query("SPLINE TEXT MTEXT"))
+        sheet_polys = []
+        for e in msp.query("LWPOLYLINE"):
+            if e.dxf.layer.startswith("CUT_OUTER"):
+                assert e.closed
+                poly = Polygon([p[:2] for p in e.get_points()])
+                assert poly.is_valid
+                sheet_polys.append(poly)
+        circles += len(msp.query("CIRCLE"))
+        usable = box(spec.sheet.margin, spec.sheet.margin, spec.sheet.width - spec.sheet.margin,
+                     spec.sheet.height - spec.sheet.margin)
+        for poly in sheet_polys:
+            assert usable.buffer(1e-6).contains(poly)
+        for i, a in enumerate(sheet_polys):
+            for b in sheet_polys[i + 1:]:
+                assert a.distance(b) >= spec.sheet.spacing - 1e-6
+        outlines += sheet_polys
+    assert len(outlines) == len(bom) == report["parts"]  # every part exactly once
+    assert all(row["sheet"] for row in bom)
+    assert circles == report["holes"] == 2 * report["rivets"] + report["fabrication"]["counts"]["rivets.three_sheet"]
+
+
+def test_report_has_the_counts_the_lab_needs(built):
+    r = json.loads((built / "report.json").read_text())
+    for key in ("rivets", "parts", "splices", "closure_tabs", "singular_vertices", "sheets", "utilization"):
+        assert key in r
+    assert set(r["strips"]) >= {"inner", "outer", "inner_closed", "outer_open"}
+    assert r["strips"]["inner"] == r["strips"]["inner_closed"] == 8  # one ring per row of quads
+    assert r["strips"]["outer"] == r["strips"]["outer_open"] == 32  # one strip per column
+    assert r["rivets"] == 32 * 8 + r["fabrication"]["counts"]["rivets.lap"]
+    assert 0 < r["utilization"] <= 1
+    per_colour = r["nesting"]["material"]["per_colour"]
+    assert {c["colour"] for c in per_colour} == {"inner", "outer"}
+    assert r["cutting"]["machine_minutes"] > 0
+
+
+def test_sheet_size_change_keeps_geometry_cached(tmp_path):
+    from occa_build.engine.run import build
+
+    spec = load(ROOT / "projects" / "catenoid.toml").spec
+    g = tasks.graph()
+    store = Store(tmp_path / "cache")
+    first = build(g, spec, store, inputs_root=ROOT / "projects")
+    wider = spec.model_copy(update={"sheet": spec.sheet.model_copy(update={"width": 1100.0})})
+    second = build(g, wider, store, inputs_root=ROOT / "projects")
+    ran = set(second.ran())
+    assert not ran & {"base_mesh", "subdivided", "relaxed", "model"}
+    assert {"nesting", "cutfiles"} <= ran
+    # the bay grew, every part still fits unsplit: fabrication's bytes are unchanged (early cutoff)
+    assert second.records["fabrication"].output == first.records["fabrication"].output
+    assert ran <= {"fabrication", "nesting"} | g.dependants("nesting")
