@@ -49,6 +49,16 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument("--executor", choices=("local", "dask"), default="local", help="as for build")
     sw.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="as for build")
 
+    cap = sub.add_parser(
+        "capture", help="measure boundary rings from photos of the rig, or print the ChArUco board",
+        description="`occa-build capture PHOTO... --project FILE --out rings.toml` measures the rings "
+        "(nominal rings and board from the project's [capture] table); `occa-build capture board "
+        "[--project FILE] --out board.pdf` writes the board to print (PDF or PNG, true scale).")
+    cap.add_argument("photos", nargs="+", metavar="PHOTO", help="photos, or the word 'board'")
+    cap.add_argument("--project", type=Path, metavar="FILE", help="project file with [capture] settings")
+    cap.add_argument("--out", type=Path, metavar="FILE", help="rings.toml (default) or board.pdf / board.png")
+    cap.add_argument("--calibration", type=Path, metavar="FILE", help="saved camera calibration (JSON)")
+
     project_cmd("validate", "check a project file and print a summary")
 
     g = project_cmd("graph", "print the task graph")
@@ -154,6 +164,82 @@ class _progress:
             self.bar.stop()
 
 
+def _atomic_write(path: Path, data: bytes) -> None:
+    import os
+    import tempfile
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def cmd_capture(args: argparse.Namespace) -> int:
+    from occa_build import tasks
+    from occa_build.load import load
+    from occa_build.spec import Project
+
+    spec = load(args.project).spec if args.project else Project()
+    from occa_build.capture import CaptureError, board_pdf, board_png
+
+    if args.photos == ["board"]:
+        out = args.out or Path("board.pdf")
+        kind = out.suffix.lower()
+        if kind not in (".pdf", ".png"):
+            raise UserError(f"--out {out}: the board is written as .pdf or .png")
+        board = tasks.board_spec(spec.capture.board)
+        try:
+            _atomic_write(out, board_pdf(board) if kind == ".pdf" else board_png(board))
+        except CaptureError as exc:
+            raise UserError(str(exc)) from None
+        _say(args, f"wrote {out}: {board.squares_x} x {board.squares_y} squares of {board.square_mm:g} mm; "
+                   f"print at 100 % and measure one square")
+        return 0
+    from occa_build.capture import capture, load_calibration, rings_toml
+
+    if not spec.capture.rings:
+        raise UserError("capture: give --project FILE with [[capture.rings]] (approximate radius and centre "
+                        "of each ring in the board frame)")
+    photos = []
+    for path in args.photos:
+        try:
+            photos.append((str(path), Path(path).read_bytes()))
+        except OSError as exc:
+            raise UserError(f"{path}: cannot read: {exc.strerror}") from None
+    calib = None
+    if args.calibration:
+        try:
+            calib = load_calibration(args.calibration.read_text(), str(args.calibration))
+        except (OSError, CaptureError, ValueError) as exc:
+            raise UserError(f"{args.calibration}: {exc}") from None
+    try:
+        result = capture(photos, tasks.board_spec(spec.capture.board), tasks.nominal_rings(spec.capture.rings),
+                         calib, spec.limits.max_image_pixels, spec.capture.check_film)
+    except CaptureError as exc:
+        raise UserError(str(exc)) from None
+    out = args.out or Path("rings.toml")
+    for frame in result.frames:
+        _atomic_write(out.with_name(f"{out.stem}-{Path(frame.name).stem}-overlay.png"), frame.overlay_png)
+    _atomic_write(out, rings_toml(result, frame="rig").encode())
+    for r in result.rings:
+        _say(args, f"ring {r.index}: radius {r.radius:.3f} ± {r.radius_sigma:.3f} mm ({r.method})")
+    for sep in result.separations:
+        _say(args, f"rings {sep.rings[0]}-{sep.rings[1]}: {sep.distance:.3f} ± {sep.sigma:.3f} mm apart")
+    if result.film is not None and result.film.measured:
+        _say(args, f"film neck: {result.film.neck_radius:.2f} ± {result.film.neck_sigma:.2f} mm "
+                   f"(catenoid: {result.film.expected_neck:.2f} mm)")
+    flagged = [f for f in result.frames if f.flags]
+    for f in flagged:
+        print(f"warning: {f.name}: {', '.join(f.flags)}", file=sys.stderr)
+    _say(args, f"wrote {out}")
+    return 0
+
+
 def cmd_validate(args: argparse.Namespace) -> int:
     from occa_build.load import load
 
@@ -236,7 +322,7 @@ def cmd_cache(args: argparse.Namespace) -> int:
     return 0
 
 
-COMMANDS = {"build": cmd_build, "sweep": cmd_sweep, "validate": cmd_validate, "graph": cmd_graph, "explain": cmd_explain,
+COMMANDS = {"build": cmd_build, "sweep": cmd_sweep, "capture": cmd_capture, "validate": cmd_validate, "graph": cmd_graph, "explain": cmd_explain,
             "schema": cmd_schema, "cache": cmd_cache}
 
 

@@ -10,19 +10,23 @@ from typing import Annotated, Literal
 
 from typing import Any
 
+import os
 from pathlib import Path
 
 from pydantic import (AfterValidator, BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationInfo,
                       model_validator)
 
 def _inside_project(value: str, info: ValidationInfo) -> str:
-    """Paths are relative to the project file and stay in its folder unless the user allows more."""
+    """Paths are relative to the project file and stay in its folder unless the user allows more.
+
+    The check is on the path as written (no '..' out, not absolute); links inside the folder are
+    the user's own arrangement and are followed."""
     ctx = info.context or {}
     folder = ctx.get("folder")
     if folder is None or ctx.get("allow_outside"):
         return value
-    root = Path(folder).resolve()
-    target = (root / value).resolve()
+    root = Path(os.path.abspath(folder))
+    target = Path(os.path.normpath(root / value))
     if Path(value).is_absolute() or not target.is_relative_to(root):
         raise ValueError(
             f"{value!r} is outside the project folder {root}; move it there or pass --allow-outside"
@@ -54,6 +58,14 @@ class ProjectInfo(Section):
     author: str = Field("", max_length=200, description="Designer or lab, printed on the guide cover.")
 
 
+class Ring(Section):
+    """One boundary ring (as `occa-build capture` writes it)."""
+
+    centre: tuple[float, float, float] = Field(..., description="Ring centre [x, y, z], mm.")
+    normal: tuple[float, float, float] = Field((0.0, 0.0, 1.0), description="Ring axis direction.")
+    radius: PositiveMM = Field(..., description="Ring radius, mm.")
+
+
 class Catenoid(Section):
     """Two coaxial rings joined by a film; the classic minimal surface with an analytic answer."""
 
@@ -64,6 +76,16 @@ class Catenoid(Section):
     )
     around: int = Field(32, ge=3, le=100_000, description="Quads around the axis (ring direction).")
     along: int = Field(8, ge=1, le=100_000, description="Quads from ring to ring.")
+    rings: list[Ring] = Field(
+        default_factory=list, max_length=64,
+        description="Two or more coaxial rings given exactly (e.g. pasted from `occa-build capture`); "
+        "they replace radius and separation.",
+    )
+    rings_from: list[ProjectPath] = Field(
+        default_factory=list, max_length=64,
+        description="Photos of the ring rig (with the [capture] board in view); the rings measured in them "
+        "replace radius and separation. Nominal rings go in [[capture.rings]].",
+    )
 
     def base_faces(self) -> int:
         return self.around * self.along
@@ -302,8 +324,8 @@ class Outputs(Section):
 class Board(Section):
     squares_x: int = Field(7, ge=3, le=50, description="ChArUco squares along x.")
     squares_y: int = Field(5, ge=3, le=50, description="ChArUco squares along y.")
-    square: PositiveMM = Field(30.0, description="Square side, mm (measure the print).")
-    marker: PositiveMM = Field(22.0, description="Marker side, mm.")
+    square: PositiveMM = Field(36.0, description="Square side, mm (measure the print).")
+    marker: PositiveMM = Field(27.0, description="Marker side, mm.")
     dictionary: str = Field("DICT_5X5_100", description="ArUco dictionary name.")
 
     @model_validator(mode="after")
@@ -313,11 +335,29 @@ class Board(Section):
         return self
 
 
+class NominalRing(Section):
+    """Where a ring roughly is, in the board frame (origin at the chessboard's bottom-left corner,
+    x along squares_x, y along squares_y, z up), so the photo search knows where to look."""
+
+    radius: PositiveMM = Field(..., description="Approximate ring radius, mm (a prior, not the answer).")
+    centre: tuple[float, float, float] = Field(..., description="Approximate centre [x, y, z], mm, board frame.")
+    normal: tuple[float, float, float] = Field((0.0, 0.0, 1.0), description="Ring axis direction.")
+    plane_known: bool = Field(
+        False, description="The ring's plane is exact (e.g. it rests on spacers of known height); otherwise "
+        "its height is measured (needs a coaxial ring with a known plane, or two photos).",
+    )
+    wire: PositiveMM = Field(1.6, description="Wire diameter, mm.")
+
+
 class Capture(Section):
     board: Board = Field(default_factory=Board, description="The ChArUco board lying in the photos.")
     calibration: ProjectPath | None = Field(
-        None, description="Saved camera calibration (JSON), relative to the project file."
+        None, description="Saved camera calibration (JSON), relative to the project file; without it the "
+        "focal length is estimated from the board in the photos.",
     )
+    rings: list[NominalRing] = Field(default_factory=list, max_length=16,
+                                     description="The rings to look for, roughly where they are.")
+    check_film: bool = Field(True, description="Measure the film's neck where a photo shows it from the side.")
 
 
 class SweepVariant(Section):
@@ -370,6 +410,22 @@ class Project(Section):
     capture: Capture = Field(default_factory=Capture, description="Boundary rings from photos.")
     limits: Limits = Field(default_factory=Limits, description="Budgets checked before allocation.")
     sweep: Sweep = Field(default_factory=Sweep, description="Design variants for `occa-build sweep`.")
+
+    @model_validator(mode="after")
+    def _exact_rings(self) -> "Project":
+        rings = getattr(self.topology, "rings", None)
+        if rings and len(rings) < 2:
+            raise ValueError("topology.rings: a film needs at least two rings")
+        if rings and getattr(self.topology, "rings_from", None):
+            raise ValueError("topology.rings_from: give either measured photos or exact rings, not both")
+        return self
+
+    @model_validator(mode="after")
+    def _capture_rings(self) -> "Project":
+        if getattr(self.topology, "rings_from", None) and len(self.capture.rings) < 2:
+            raise ValueError("capture.rings: topology.rings_from needs at least two [[capture.rings]] "
+                             "(approximate radius and centre of each ring in the board frame)")
+        return self
 
     @model_validator(mode="after")
     def _budgets(self) -> "Project":

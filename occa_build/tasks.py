@@ -39,10 +39,62 @@ def base_of(artifact: Artifact) -> Any:
     return Base(QuadMesh(a["vertices"], a["faces"], a["fixed"]), curves)
 
 
-def _topology(t: Any, files: dict[str, bytes]) -> Any:
+def board_spec(board: Any) -> Any:
+    from occa_build.capture import BoardSpec
+
+    return BoardSpec(board.squares_x, board.squares_y, board.square, board.marker, board.dictionary)
+
+
+def nominal_rings(rings: Any) -> list[Any]:
+    from occa_build.capture import NominalRing
+
+    return [NominalRing(r.radius, tuple(r.centre), tuple(r.normal), r.plane_known, r.wire) for r in rings]
+
+
+def capture(p: Any, files: dict[str, bytes]) -> Artifact:
+    """Boundary rings measured from photos of the rig (empty when the topology names none)."""
+    photos = p.topology.rings_from
+    if not photos:
+        return Artifact(data={"rings": []})
+    from pathlib import PurePosixPath
+
+    from occa_build.capture import CaptureError, capture as run_capture, load_calibration, rings_toml
+
+    c = p.capture
+    try:
+        calib = load_calibration(files[c.calibration].decode("utf-8"), c.calibration) if c.calibration else None
+        result = run_capture([(name, files[name]) for name in photos], board_spec(c.board),
+                             nominal_rings(c.rings), calib, p.limits.max_image_pixels, c.check_film)
+    except CaptureError as exc:
+        raise UserError(f"capture: {exc}") from None
+    out = {f"capture/{PurePosixPath(f.name).stem}-overlay.png": f.overlay_png for f in result.frames}
+    out["capture/rings.toml"] = rings_toml(result, frame="rig").encode("utf-8")
+    summary = result.to_dict()
+    return Artifact(data={"rings": summary["rings"], "film": summary.get("film")}, files=out,
+                    report={"capture": summary})
+
+
+def _measured_catenoid(t: Any, rings: list[dict[str, Any]]) -> Any:
+    """Coaxial rings at their measured heights along their mean axis, radii as measured."""
+    import numpy as np
+
+    from occa_build.geometry import topologies
+
+    axis = np.mean([r["normal"] for r in rings], axis=0)
+    axis /= np.linalg.norm(axis)
+    heights = np.array([np.dot(r["centre"], axis) for r in rings])
+    order = np.argsort(heights, kind="stable")
+    z = heights[order] - heights[order].mean()
+    return topologies.coaxial_rings([(float(z[i]), float(rings[k]["radius"])) for i, k in enumerate(order)],
+                                    t.around, t.along)
+
+
+def _topology(t: Any, files: dict[str, bytes], rings: list[dict[str, Any]]) -> Any:
     from occa_build.geometry import pipes, topologies
 
     if t.kind == "catenoid":
+        if rings or t.rings:
+            return _measured_catenoid(t, rings or [r.model_dump() for r in t.rings])
         return topologies.catenoid(t.radius, t.separation, t.around, t.along)
     if t.kind == "four-leg-node":
         return topologies.four_leg_node(t.size, t.outer_scale, t.inner_scale, t.boundary)
@@ -63,12 +115,12 @@ def _topology(t: Any, files: dict[str, bytes]) -> Any:
     raise UserError(f"topology.kind: {t.kind!r} is not implemented")  # pragma: no cover
 
 
-def base_mesh(p: Any, files: dict[str, bytes]) -> Artifact:
+def base_mesh(p: Any, capture: Artifact, files: dict[str, bytes]) -> Artifact:
     """The topology's base quad mesh, boundary vertices fixed, boundary curves exact."""
     from occa_build.geometry import quadmesh
 
     try:
-        base = _topology(p.topology, files)
+        base = _topology(p.topology, files, capture.data["rings"])
     except ValueError as exc:
         raise UserError(f"topology: {exc}") from None
     mesh = base.mesh
@@ -153,6 +205,25 @@ def model(p: Any, subdivided: Artifact, relaxed: Artifact) -> Artifact:
         "boundary_loops": len(quadmesh.boundary_loops(mesh.faces)),
     }}
     return Artifact(files=files, report=report)
+
+
+def film_check(p: Any, capture: Artifact, relaxed: Artifact) -> Artifact:
+    """The film's neck measured in the photos beside the relaxed surface's neck."""
+    import numpy as np
+
+    film = capture.data.get("film")
+    if not film:
+        return Artifact()
+    x = relaxed.arrays["vertices"]
+    relaxed_neck = float(np.hypot(x[:, 0], x[:, 1]).min())
+    measured = film.get("neck_radius")
+    report = {"film_check": {
+        "measured_neck_mm": measured, "measured_sigma_mm": film.get("neck_sigma"),
+        "catenoid_neck_mm": film.get("expected_neck"), "relaxed_neck_mm": round(relaxed_neck, 4),
+        "quality": film.get("quality"), "reason": film.get("reason"),
+        "relaxed_vs_measured": None if measured is None else round(relaxed_neck / measured - 1.0, 6),
+    }}
+    return Artifact(report=report)
 
 
 _RIVET_FIELDS = ("centres", "axes", "face", "inner_strip", "outer_strip", "inner_position", "outer_position",
@@ -302,14 +373,20 @@ def bom(p: Any, fabrication: Artifact, nesting: Artifact) -> Artifact:
 
 
 TASKS: tuple[Task, ...] = (
-    Task("base_mesh", base_mesh, version=1, reads=("topology", "limits.max_faces"), libs=("numpy",),
-         files=("topology.path",), doc="base quad mesh of the topology"),
+    Task("capture", capture, version=1,
+         reads=("topology.rings_from", "capture", "limits.max_image_pixels"),
+         files=("topology.rings_from", "capture.calibration"), libs=("numpy", "opencv-contrib-python-headless"),
+         doc="boundary rings measured from photos (topology.rings_from)"),
+    Task("base_mesh", base_mesh, version=2, reads=("topology", "limits.max_faces"), deps=("capture",),
+         libs=("numpy",), files=("topology.path",), doc="base quad mesh of the topology"),
     Task("subdivided", subdivided, version=1, reads=("subdivision.steps", "limits.max_faces"),
          deps=("base_mesh",), libs=("numpy",), doc="Catmull-Clark / refine-strips subdivision"),
     Task("relaxed", relaxed, version=1, reads=("relax",), deps=("subdivided",), libs=("numpy", "scipy"),
          doc="minimal-surface relaxation with the boundary fixed"),
     Task("model", model, version=1, reads=("outputs.model", "relax.tolerance"), deps=("subdivided", "relaxed"),
          libs=("numpy", "trimesh"), doc="surface model files (OBJ with quads, GLB, convergence plot)"),
+    Task("film_check", film_check, version=1, deps=("capture", "relaxed"), libs=("numpy",),
+         doc="film neck from the photos beside the relaxed neck"),
     Task("fabrication", fabrication, version=2,
          reads=("strips", "material.thickness", "rivets.diameter", "rivets.edge_clearance", "rivets.lap_rivets",
                 "tags", "sheet.width", "sheet.height", "sheet.margin"),

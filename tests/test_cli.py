@@ -112,12 +112,13 @@ def test_explain_says_what_changed(proj):
     proj.write_text(CATENOID.replace("around = 32", "around = 24"))
     res = run_cli("explain", str(proj), cwd=proj.parent)
     lines = res.stdout.splitlines()
-    assert lines[0] == "base_mesh: will run: topology.around 32 -> 24"
-    assert lines[1] == "subdivided: will run: upstream base_mesh will re-run"
+    assert lines[0] == "capture: cached"
+    assert lines[1] == "base_mesh: will run: topology.around 32 -> 24"
+    assert lines[2] == "subdivided: will run: upstream base_mesh will re-run"
     proj.write_text(CATENOID.replace("tolerance = 1e-6", "tolerance = 1e-7"))
     lines = run_cli("explain", str(proj), cwd=proj.parent).stdout.splitlines()
-    assert lines[:2] == ["base_mesh: cached", "subdivided: cached"]
-    assert lines[2] == "relaxed: will run: relax.tolerance 1e-06 -> 1e-07"
+    assert lines[:3] == ["capture: cached", "base_mesh: cached", "subdivided: cached"]
+    assert lines[3] == "relaxed: will run: relax.tolerance 1e-06 -> 1e-07"
 
 
 def test_bad_project_exits_2_with_one_line(proj):

@@ -48,10 +48,7 @@ def input_paths(task: Task, spec: Any) -> list[tuple[str, str]]:
     """(spec path, relative file path) for every input file the task names, in order."""
     out = []
     for sp in task.files:
-        try:
-            value = _get(spec, sp)
-        except (AttributeError, KeyError):
-            value = None
+        value = _get_or_none(spec, sp)
         for rel in ([] if value is None else [value] if isinstance(value, str) else list(value)):
             out.append((sp, rel))
     return out
@@ -76,6 +73,14 @@ def _get(obj: Any, path: str) -> Any:
     for part in path.split("."):
         obj = obj[part] if isinstance(obj, dict) else getattr(obj, part)
     return obj
+
+
+def _get_or_none(obj: Any, path: str) -> Any:
+    """A spec value, or None where the path does not exist (e.g. a field of another topology kind)."""
+    try:
+        return _get(obj, path)
+    except (AttributeError, KeyError):
+        return None
 
 
 def jsonable(value: Any) -> Any:
@@ -136,7 +141,7 @@ def manifest(task: Task, spec: Any, upstream: dict[str, str], files: dict[str, b
         "schema": KEY_SCHEMA,
         "task": task.name,
         "version": task.version,
-        "params": {p: jsonable(_get(spec, p)) for p in sorted(task.reads)},
+        "params": {p: jsonable(_get_or_none(spec, p)) for p in sorted(task.reads)},
         "inputs": {d: upstream[d] for d in sorted(task.deps)},
         "env": {lib: lib_version(lib) for lib in sorted(task.libs)},
     }
