@@ -6,6 +6,11 @@ ordered cyclically about a node axis; every leg's end profile is split at the tw
 (on the axis) into two arcs of sides/2 edges, and each arc is glued to the facing arc of the
 neighbouring leg. No faces are added: the poles get valence 2k, every other vertex stays
 regular (valence 4), and strips along one leg continue into its two neighbours.
+
+Placement (fair also at non-planar, e.g. tetrahedral, nodes): each pole sits on the axis where
+the tubes leaning its way meet (``radius / sin(angle to axis)`` out), each arc follows the seam
+of its two tubes through their crotch, and finally the junction rings and the next ring of
+every leg are put at the average of their neighbours (one Laplace solve, tubes held).
 """
 
 from __future__ import annotations
@@ -13,6 +18,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 
 from occa_build.geometry.curves import Base, BoundaryCurve, perpendicular
 from occa_build.geometry.quadmesh import QuadMesh
@@ -33,10 +40,60 @@ def node_axis(directions: np.ndarray) -> np.ndarray:
     return axis if axis[k] > 0 else -axis
 
 
-def _frame(u: np.ndarray, towards: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Unit e1 (``towards`` projected perpendicular to ``u``) and e2 = u x e1."""
-    e1 = _unit(towards - (towards @ u) * u)
-    return e1, np.cross(u, e1)
+def _seam_arcs(u: np.ndarray, n: np.ndarray, radius: float, half: int) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
+    """Junction poles and the seam arcs between cyclically adjacent legs, relative to the node.
+
+    ``u`` (k, 3) are unit leg directions in cyclic order about the unit axis ``n``. A pole sits
+    on the axis where the tubes of the legs leaning its way meet, ``radius / sin(leg, axis)``
+    out (the crotch of two legs that only meet there). The arc between legs i and i + 1 runs
+    from the + pole through their crotch ``radius / sin(angle / 2)`` along their bisector to
+    the - pole as two conjugate-diameter ellipse quarters (exactly the seam ellipse of two
+    cylinders for a planar star); each has ``half - 1`` interior points.
+    """
+    k = len(u)
+    cn = u @ n
+    dist = radius / np.sqrt(np.maximum(1.0 - cn**2, 1e-12))
+    up = dist[cn > 1e-9].mean() if np.any(cn > 1e-9) else dist.mean()
+    down = dist[cn < -1e-9].mean() if np.any(cn < -1e-9) else dist.mean()
+    a_top, a_bottom = up * n, -down * n
+    g1 = _unit(u[0] - cn[0] * n)
+    g2 = np.cross(n, g1)
+    az = np.arctan2(u @ g2, u @ g1) % (2.0 * np.pi)
+    tau = 2.0 * np.arange(1, half) / half
+    arcs = []
+    for i in range(k):
+        j = (i + 1) % k
+        mid = az[i] + 0.5 * ((az[j] - az[i]) % (2.0 * np.pi) or 2.0 * np.pi)
+        w = np.cos(mid) * g1 + np.sin(mid) * g2
+        s = u[i] + u[j]
+        m = _unit(s) if np.linalg.norm(s - (s @ n) * n) > 0.2 and s @ w > 0 else w
+        cosang = float(np.clip(u[i] @ u[j], -1.0, 1.0))
+        crotch = radius / np.sin(0.5 * np.arccos(cosang)) * m
+        first = np.minimum(tau, 1.0)[:, None] * 0.5 * np.pi
+        second = np.maximum(tau - 1.0, 0.0)[:, None] * 0.5 * np.pi
+        pts = np.where(
+            tau[:, None] <= 1.0,
+            np.cos(first) * a_top + np.sin(first) * crotch,
+            np.cos(second) * crotch + np.sin(second) * a_bottom,
+        )
+        arcs.append(pts)
+    return a_top, a_bottom, arcs
+
+
+def _fair_junctions(vertices: np.ndarray, faces: np.ndarray, free: np.ndarray) -> np.ndarray:
+    """Vertices with ``free`` (junction rings and their neighbour rings) moved to the average of
+    their edge neighbours, everything else held: one sparse Laplace solve (a fair blend)."""
+    if not free.size:
+        return vertices
+    n = len(vertices)
+    he = np.stack([faces, np.roll(faces, -1, axis=1)], axis=-1).reshape(-1, 2)
+    adj = sp.coo_matrix((np.ones(len(he)), (he[:, 0], he[:, 1])), shape=(n, n)).tocsr()
+    adj = ((adj + adj.T) > 0).astype(np.float64)
+    lap = (sp.diags(np.asarray(adj.sum(axis=1)).ravel()) - adj).tocsr()
+    held = np.setdiff1d(np.arange(n), free)
+    out = vertices.copy()
+    out[free] = spla.spsolve(lap[free][:, free].tocsc(), -(lap[free][:, held] @ vertices[held]))
+    return out
 
 
 def pipe_network(
@@ -110,19 +167,10 @@ def pipe_network(
         theta = np.arccos(cosang.max(axis=1))
         t = radius / np.tan(theta / 2.0)
         k = len(legs)
-        phi = np.pi * np.arange(half + 1) / half
-
-        def ring_point(i: int, ang: np.ndarray) -> np.ndarray:
-            e1, e2 = _frame(u[i], n)
-            return nodes[c] + t[i] * u[i] + radius * (np.outer(np.cos(ang), e1) + np.outer(np.sin(ang), e2))
-
-        pole_p = add(np.mean([ring_point(i, np.array([0.0]))[0] for i in range(k)], axis=0))[0]
-        pole_m = add(np.mean([ring_point(i, np.array([np.pi]))[0] for i in range(k)], axis=0))[0]
-        arcs = []
-        for i in range(k):
-            j = (i + 1) % k
-            mid = 0.5 * (ring_point(i, -phi[1:-1]) + ring_point(j, phi[1:-1]))
-            arcs.append(np.concatenate([[pole_p], add(mid), [pole_m]]))
+        rel_p, rel_m, rel_arcs = _seam_arcs(u, n, radius, half)
+        pole_p = add(nodes[c] + rel_p)[0]
+        pole_m = add(nodes[c] + rel_m)[0]
+        arcs = [np.concatenate([[pole_p], add(nodes[c] + a), [pole_m]]) for a in rel_arcs]
         for i, (b, e) in enumerate(legs):
             inc, dec = arcs[(i - 1) % k], arcs[i]
             if e == 0:
@@ -133,6 +181,7 @@ def pipe_network(
             station[(int(b), e)] = float(t[i])
 
     faces, curves, fixed_idx = [], [], []
+    junction_rings: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
     for b, (i, j) in enumerate(br.tolist()):
         length = lengths[b]
         u = (nodes[j] - nodes[i]) / length
@@ -173,6 +222,10 @@ def pipe_network(
             if k in (0, segments):
                 fixed_idx.append(idx)
                 curves.append(BoundaryCurve("circle", idx, centre=centre, normal=u, radius=radius))
+        if (b, 0) in end_ring:
+            junction_rings[(b, 0)] = (rings[0], rings[min(1, segments)])
+        if (b, 1) in end_ring:
+            junction_rings[(b, 1)] = (rings[-1], rings[max(segments - 1, 0)])
         r = np.stack(rings)
         q = np.arange(sides)
         a, a1 = r[:-1][:, q], r[:-1][:, (q + 1) % sides]
@@ -182,4 +235,7 @@ def pipe_network(
     fixed = np.zeros(len(vertices), bool)
     if fixed_idx:
         fixed[np.concatenate(fixed_idx)] = True
-    return Base(QuadMesh(vertices, np.concatenate(faces), fixed), tuple(curves))
+    faces_all = np.concatenate(faces)
+    near = np.concatenate([np.concatenate(v) for v in junction_rings.values()]) if junction_rings else np.zeros(0, np.int64)
+    vertices = _fair_junctions(vertices, faces_all, np.setdiff1d(near, np.flatnonzero(fixed)))
+    return Base(QuadMesh(vertices, faces_all, fixed), tuple(curves))

@@ -109,3 +109,25 @@ def test_coaxial_rings_three_rings_fixed():
     assert len(base.curves) == 3
     assert base.mesh.fixed.sum() == 36
     assert base.mesh.n_faces == 12 * 6
+
+
+def _corner_angles(x: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(F, 4) interior corner angles in degrees."""
+    p = x[faces]
+    a = np.roll(p, 1, axis=1) - p
+    b = np.roll(p, -1, axis=1) - p
+    c = np.einsum("fkj,fkj->fk", a, b) / (np.linalg.norm(a, axis=2) * np.linalg.norm(b, axis=2))
+    return np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))
+
+
+@pytest.mark.parametrize("radius", [450.0, 550.0, 650.0])
+def test_occa_junctions_are_fair_quads(radius):
+    # non-planar four-legged nodes: no sliver or folded quads (a folded quad's two triangulations
+    # cover much more area than its vector area)
+    from occa_build.geometry.laplacian import corner_cotangents, face_vector_areas, quad_triangles
+
+    m = refine_strips(occa(radius=radius)).mesh
+    assert _corner_angles(m.vertices, m.faces).min() > 20.0
+    _, dbl = corner_cotangents(m.vertices, quad_triangles(m.faces))
+    covered = dbl.reshape(-1, 4).sum(axis=1) / 4.0
+    assert (covered / np.linalg.norm(face_vector_areas(m.vertices, m.faces), axis=1)).max() < 1.3
