@@ -103,8 +103,14 @@ def pipe_network(
     sides: int = 8,
     segments: int = 4,
     node_axes: np.ndarray | None = None,
+    hoops: bool = False,
 ) -> Base:
     """Quad tubes of ``radius`` along ``branches`` (node index pairs), open ends fixed.
+
+    ``hoops``: also hold the middle ring of every branch between two junctions as a fixed circle
+    (a structural hoop, like the closed inner strips; needs an even ``segments``). A tube between
+    two junctions has no boundary of its own and pinches when it is long for its radius, as a
+    catenoid does past h/R = 1.3255; a hoop halves the unsupported length.
 
     ``node_axes`` (N, 3) optionally sets each junction's pole axis (zero rows = automatic:
     the legs' least-squares normal). Faces: edge 0/2 around the tube, 1/3 along it; outward
@@ -117,6 +123,8 @@ def pipe_network(
         raise ValueError(f"sides must be even and >= 4, got {sides}")
     if segments < 1:
         raise ValueError(f"segments must be >= 1, got {segments}")
+    if hoops and segments % 2:
+        raise ValueError(f"hoops need an even number of segments, got {segments}")
     if radius <= 0:
         raise ValueError("radius must be positive")
     if br.size and (br.min() < 0 or br.max() >= len(nodes)):
@@ -219,7 +227,8 @@ def pipe_network(
             centre = nodes[i] + (t0 + (t1 - t0) * s) * u
             idx = add(centre + radius * (np.outer(np.cos(ang), f1) + np.outer(np.sin(ang), f2)))
             rings.append(idx)
-            if k in (0, segments):
+            hoop = hoops and k == segments // 2 and i in axes and j in axes
+            if k in (0, segments) or hoop:
                 fixed_idx.append(idx)
                 curves.append(BoundaryCurve("circle", idx, centre=centre, normal=u, radius=radius))
         if (b, 0) in end_ring:

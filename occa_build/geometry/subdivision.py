@@ -120,7 +120,7 @@ def catmull_clark(base: Base) -> Base:
     new_index = np.arange(ne) + nv
     curves = tuple(_curve_with_midpoints(c, uniq, nv, new_index) for c in base.curves)
     new_v = project_boundaries(new_v, curves)
-    return Base(QuadMesh(new_v, children, fixed), curves)
+    return Base(QuadMesh(new_v, children, _fix_curves(fixed, curves)), curves)
 
 
 def refine_strips(base: Base) -> Base:
@@ -159,7 +159,15 @@ def refine_strips(base: Base) -> Base:
     new_v = np.concatenate([v, mid])
     curves = tuple(_curve_with_midpoints(c, uniq, nv, new_index) for c in base.curves)
     new_v = project_boundaries(new_v, curves)
-    return Base(QuadMesh(new_v, children, np.concatenate([mesh.fixed, fixed_mid])), curves)
+    return Base(QuadMesh(new_v, children, _fix_curves(np.concatenate([mesh.fixed, fixed_mid]), curves)), curves)
+
+
+def _fix_curves(fixed: np.ndarray, curves: tuple[BoundaryCurve, ...]) -> np.ndarray:
+    """Every vertex on a fixed curve is fixed (also curves inside the surface, e.g. hoops)."""
+    out = fixed.copy()
+    for c in curves:
+        out[c.vertices] = True
+    return out
 
 
 def subdivide(base: Base, steps: Sequence[str], max_faces: int | None = None) -> Base:
