@@ -232,6 +232,8 @@ _RIVET_FIELDS = ("centres", "axes", "face", "inner_strip", "outer_strip", "inner
 
 def fabrication(p: Any, subdivided: Artifact, relaxed: Artifact) -> Artifact:
     """Strips, double layer, rivets, tags and unrolled parts (holes, closure tabs, splices)."""
+    import numpy as np
+
     from occa_build.fabrication import fabricate as fab
     from occa_build.fabrication import glb, previews
     from occa_build.fabrication.parts import pack_parts
@@ -249,6 +251,10 @@ def fabrication(p: Any, subdivided: Artifact, relaxed: Artifact) -> Artifact:
     result = fab.fabricate(relaxed.arrays["vertices"], faces, params)
     arrays, data = pack_parts(result.parts)
     arrays.update({f"rivets.{k}": getattr(result.rivets, k) for k in _RIVET_FIELDS})
+    strip_faces = [st.faces for st in result.strips.strips]
+    arrays["strip_faces"] = np.concatenate(strip_faces).astype(np.int64) if strip_faces else np.zeros(0, np.int64)
+    arrays["strip_offsets"] = np.concatenate([[0], np.cumsum([len(f) for f in strip_faces])]).astype(np.int64)
+    data["strip_family"] = [int(st.family) for st in result.strips.strips]
     data.update({
         "tags": list(result.tags),
         "strip_summaries": list(result.strip_summaries),
@@ -364,11 +370,100 @@ def cutfiles(p: Any, fabrication: Artifact, nesting: Artifact) -> Artifact:
     return Artifact(files=files, report=report)
 
 
-def bom(p: Any, fabrication: Artifact, nesting: Artifact) -> Artifact:
+def _kit(p: Any, subdivided: Artifact, relaxed: Artifact, fabrication: Artifact) -> Any:
+    """Strips (mass from their parts' area) and crossing rivets, as the assembly stage wants them."""
+    import numpy as np
+
+    from occa_build.assembly import Kit, ribbon_quads
+    from occa_build.fabrication.materials import find_material
+
+    a, d = fabrication.arrays, fabrication.data
+    x, faces = relaxed.arrays["vertices"], subdivided.arrays["faces"]
+    density = find_material(p.material.name, density=p.material.density).density
+    parts = _parts(fabrication)
+    area = np.zeros(len(d["tags"]))
+    np.add.at(area, [q.strip for q in parts], [abs(q.area()) for q in parts])
+    off = a["strip_offsets"]
+    ribbons = tuple(ribbon_quads(x, faces, a["strip_faces"][off[i]:off[i + 1]], fam, width=0.72)
+                    for i, fam in enumerate(d["strip_family"]))
+    crossing = a["rivets.kind"] == 0
+    return Kit(tags=tuple(d["tags"]), colours=tuple(s["colour"] for s in d["strip_summaries"]),
+               mass=area * 1e-6 * p.material.thickness * 1e-3 * density,
+               length=np.array([s["length_mm"] for s in d["strip_summaries"]]), ribbons=ribbons,
+               rivet_centres=a["rivets.centres"][crossing], rivet_inner=a["rivets.inner_strip"][crossing],
+               rivet_outer=a["rivets.outer_strip"][crossing],
+               inner_hole=a["rivets.inner_position"][crossing] + 1,
+               outer_hole=a["rivets.outer_position"][crossing] + 1)
+
+
+def assembly(p: Any, subdivided: Artifact, relaxed: Artifact, fabrication: Artifact) -> Artifact:
+    """Pre-assembly groups, the assembly order inside and between them, and the hanging points."""
+    from occa_build.assembly import partition, plan, suspend
+    from occa_build.assembly import records
+
+    kit = _kit(p, subdivided, relaxed, fabrication)
+    a = p.assembly
+    grouping = partition(kit, a.groups, tuple(a.box))
+    order = plan(kit, grouping)
+    hanging = suspend(kit, a.hanging_points)
+    summary = records.summary(kit, grouping, order, hanging)
+    strips_of_part = fabrication.data["strips"]
+    parts_per_group = [sum(1 for s in strips_of_part if int(grouping.strip_group[s]) == g.index)
+                       for g in grouping.groups]
+    report = {
+        "groups": [{**row, "parts": n} for row, n in zip(summary["groups"], parts_per_group)],
+        "steps": [{"group": st.group + 1, "step": st.number, "strips": [kit.tags[i] for i in st.strips],
+                   "rivets": len(st.rivets), "group_done": st.group_done, "group_total": st.group_total}
+                  for st in order.steps],
+        "assembly": {k: v for k, v in summary.items() if k not in ("groups", "steps")},
+    }
+    data = {"grouping": records.grouping_data(grouping), "plan": records.plan_data(order),
+            "suspension": records.suspension_data(hanging),
+            "part_group": {pid: int(grouping.strip_group[s]) + 1
+                           for pid, s in zip(fabrication.data["ids"], strips_of_part)}}
+    return Artifact(data=data, report=report)
+
+
+def guide(p: Any, subdivided: Artifact, relaxed: Artifact, fabrication: Artifact, nesting: Artifact,
+          cutfiles: Artifact, assembly: Artifact) -> Artifact:
+    """guide/guide.html and guide/guide.pdf: the crew's printed manual."""
+    from occa_build import __version__
+    from occa_build.assembly import BomRow, GuideInfo, guide_html, guide_pdf
+    from occa_build.assembly import records
+    from occa_build.fabrication import machine
+
+    kit = _kit(p, subdivided, relaxed, fabrication)
+    grouping = records.grouping_from(assembly.data["grouping"])
+    order = records.plan_from(assembly.data["plan"])
+    hanging = records.suspension_from(assembly.data["suspension"])
+    m, pr = p.material, p.project
+    info = GuideInfo(name=pr.name, title=pr.title, author=pr.author, paper=p.assembly.paper,
+                     spares=p.rivets.spares, rivet_diameter=p.rivets.diameter, thickness=m.thickness,
+                     material=m.name, inner_colour=m.inner_colour, outer_colour=m.outer_colour,
+                     version=f"occa-build {__version__}")
+    res = _nest_result(nesting)
+    placed = {q.part_id: q.sheet + 1 for q in res.placements}
+    parts = _parts(fabrication)
+    bom = [BomRow(q.id, q.strip, q.colour, machine.centreline_length(q), len(q.holes), str(placed.get(q.id, "")))
+           for q in parts]
+    sheets = [data for name, data in sorted(cutfiles.files.items()) if name.endswith(".svg")]
+    html = guide_html(kit, grouping, order, hanging, info, bom, sheets)
+    files = {}
+    if "html" in p.outputs.guide_formats:
+        files["guide/guide.html"] = html
+    report = {"guide": {"paper": p.assembly.paper}}
+    if "pdf" in p.outputs.guide_formats:
+        pdf, pages = guide_pdf(html, 0)
+        files["guide/guide.pdf"] = pdf
+        report["guide"]["pages"] = len(pages)
+    return Artifact(files=files, report=report)
+
+
+def bom(p: Any, fabrication: Artifact, nesting: Artifact, assembly: Artifact) -> Artifact:
     """bom.csv: one row per part with its colour, group, length, holes, sheet and position."""
     from occa_build.fabrication import machine
 
-    rows = machine.bom_rows(_parts(fabrication), _nest_result(nesting))
+    rows = machine.bom_rows(_parts(fabrication), _nest_result(nesting), assembly.data["part_group"])
     return Artifact(files={"bom.csv": machine.bom_csv(rows).encode("utf-8")})
 
 
@@ -387,7 +482,7 @@ TASKS: tuple[Task, ...] = (
          libs=("numpy", "trimesh"), doc="surface model files (OBJ with quads, GLB, convergence plot)"),
     Task("film_check", film_check, version=1, deps=("capture", "relaxed"), libs=("numpy",),
          doc="film neck from the photos beside the relaxed neck"),
-    Task("fabrication", fabrication, version=2,
+    Task("fabrication", fabrication, version=3,
          reads=("strips", "material.thickness", "rivets.diameter", "rivets.edge_clearance", "rivets.lap_rivets",
                 "tags", "sheet.width", "sheet.height", "sheet.margin"),
          deps=("subdivided", "relaxed"), libs=("numpy", "shapely", "trimesh"),
@@ -397,7 +492,18 @@ TASKS: tuple[Task, ...] = (
     Task("cutfiles", cutfiles, version=2, reads=("cutter", "material", "outputs.cut_formats"),
          deps=("fabrication", "nesting"), libs=("numpy", "ezdxf", "opencv-contrib-python-headless", "shapely"),
          doc="DXF, SVG and PNG per sheet; machine time"),
-    Task("bom", bom, version=1, deps=("fabrication", "nesting"), libs=("shapely",),
+    Task("assembly", assembly, version=1,
+         reads=("assembly.groups", "assembly.box", "assembly.hanging_points", "material.name",
+                "material.density", "material.thickness"),
+         deps=("subdivided", "relaxed", "fabrication"), libs=("numpy", "scipy", "networkx"),
+         doc="pre-assembly groups, assembly order, hanging points"),
+    Task("guide", guide, version=1,
+         reads=("project", "assembly.paper", "rivets.spares", "rivets.diameter", "material",
+                "outputs.guide_formats"),
+         deps=("subdivided", "relaxed", "fabrication", "nesting", "cutfiles", "assembly"),
+         libs=("numpy", "jinja2", "weasyprint", "pydyf", "fonttools", "shapely"),
+         doc="printable assembly guide (HTML + PDF)"),
+    Task("bom", bom, version=2, deps=("fabrication", "nesting", "assembly"), libs=("shapely",),
          doc="bill of materials (bom.csv)"),
 )
 

@@ -92,3 +92,25 @@ def test_sheet_size_change_keeps_geometry_cached(tmp_path):
     # the bay grew, every part still fits unsplit: fabrication's bytes are unchanged (early cutoff)
     assert second.records["fabrication"].output == first.records["fabrication"].output
     assert ran <= {"fabrication", "nesting"} | g.dependants("nesting")
+
+
+def test_guide_pdf_reads_back_with_the_report_totals(built):
+    from pypdf import PdfReader
+
+    report = json.loads((built / "report.json").read_text())
+    pdf = PdfReader(built / "guide" / "guide.pdf")
+    assert len(pdf.pages) == report["guide"]["pages"]
+    text = "\n".join(page.extract_text() for page in pdf.pages)
+    crossing = report["rivets"] - report["fabrication"]["counts"]["rivets.lap"]
+    assert report["assembly"]["rivets"] == crossing
+    assert str(crossing) in text
+    steps, strips = report["steps"], report["strips"]
+    placed = [tag for st in steps for tag in st["strips"]]
+    assert len(placed) == len(set(placed)) == strips["inner"] + strips["outer"]  # each strip in one step
+    in_groups = sum(st["rivets"] for st in steps)
+    joins = sum(j["rivets"] for j in report["assembly"]["joins"])
+    assert in_groups + joins == crossing == sum(g["rivets"] for g in report["groups"]) + report["assembly"]["join_rivets"]
+    assert len(report["groups"]) == 2 and len(report["assembly"]["hanging_points"]) == 3
+    loads = [h["load_kg"] for h in report["assembly"]["hanging_points"]]
+    assert min(loads) >= 0 and sum(loads) == pytest.approx(sum(g["mass_kg"] for g in report["groups"]), rel=1e-2)
+    assert b"<script" not in (built / "guide" / "guide.html").read_bytes()
