@@ -432,6 +432,8 @@ def guide(p: Any, subdivided: Artifact, relaxed: Artifact, fabrication: Artifact
     from occa_build.assembly import records
     from occa_build.fabrication import machine
 
+    if not p.outputs.guide_formats:
+        return Artifact()
     kit = _kit(p, subdivided, relaxed, fabrication)
     grouping = records.grouping_from(assembly.data["grouping"])
     order = records.plan_from(assembly.data["plan"])
@@ -497,7 +499,7 @@ TASKS: tuple[Task, ...] = (
                 "material.density", "material.thickness"),
          deps=("subdivided", "relaxed", "fabrication"), libs=("numpy", "scipy", "networkx"),
          doc="pre-assembly groups, assembly order, hanging points"),
-    Task("guide", guide, version=1,
+    Task("guide", guide, version=2,
          reads=("project", "assembly.paper", "rivets.spares", "rivets.diameter", "material",
                 "outputs.guide_formats"),
          deps=("subdivided", "relaxed", "fabrication", "nesting", "cutfiles", "assembly"),

@@ -14,7 +14,9 @@ import pytest
 
 from conftest import ROOT, run_cli, tree_bytes
 
-CATENOID = (ROOT / "projects" / "catenoid.toml").read_text()
+FULL = (ROOT / "projects" / "catenoid.toml").read_text()
+# the example with a short nesting search and no PDF, so the many builds here stay quick
+CATENOID = FULL.replace("time_budget = 5.0", "time_budget = 0.5") + '\n[outputs]\nguide_formats = ["html"]\n'
 
 
 @pytest.fixture
@@ -73,12 +75,15 @@ def test_rebuild_is_all_cached_and_identical(proj):
     assert tree_bytes(out) == first
 
 
+@pytest.mark.slow
 def test_fresh_caches_hash_seeds_and_executors_give_identical_bytes(proj, tmp_path):
+    proj.write_text(FULL)
     build(proj, "--cache", str(tmp_path / "c1"), "--out", str(tmp_path / "o1"), env={"PYTHONHASHSEED": "1"})
     build(proj, "--cache", str(tmp_path / "c2"), "--out", str(tmp_path / "o2"), "--jobs", "2",
           env={"PYTHONHASHSEED": "2"})
     a, b = tree_bytes(tmp_path / "o1"), tree_bytes(tmp_path / "o2")
-    assert a == b and "model/surface.obj" in a and "model/surface.glb" in a
+    assert a == b and {"model/surface.obj", "model/surface.glb", "guide/guide.pdf", "bom.csv"} <= set(a)
+    assert any(k.endswith(".dxf") for k in a)
     pytest.importorskip("distributed")
     build(proj, "--cache", str(tmp_path / "c3"), "--out", str(tmp_path / "o3"), "--executor", "dask",
           "--jobs", "2")

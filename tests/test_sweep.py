@@ -14,8 +14,9 @@ from occa_build.errors import UserError
 from occa_build.load import load
 from occa_build.sweep import expand
 
-BASE = (ROOT / "projects" / "catenoid.toml").read_text().replace("around = 64", "around = 24").replace(
-    "along = 32", "along = 8")
+BASE = (ROOT / "projects" / "catenoid.toml").read_text().replace("time_budget = 5.0", "time_budget = 0.3") + \
+    '\n[outputs]\nguide_formats = []\ncut_formats = ["dxf"]\n'
+
 
 GRID = BASE + """
 [sweep]
