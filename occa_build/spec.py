@@ -136,6 +136,10 @@ class PipeNetwork(Tubes):
     """A line graph made into tubes: open branch ends are fixed rings, junctions add no faces."""
 
     kind: Literal["pipe-network"] = Field("pipe-network", description="Your own line network.")
+    hoops: bool = Field(
+        False, description="Hold the middle ring of every branch between two junctions (a structural hoop): "
+        "such a tube has no boundary of its own and pinches when it is long for its radius.",
+    )
     nodes: list[tuple[float, float, float]] = Field(
         default_factory=lambda: [(0.0, 0.0, 0.0), (1000.0, 0.0, 0.0), (-1000.0, 0.0, 0.0),
                                  (0.0, 1000.0, 0.0), (0.0, -1000.0, 0.0)],
@@ -162,8 +166,13 @@ class Occa(Tubes):
     """The Occa installation (section 5.3): a closed pentagonal ring of four-legged nodes."""
 
     kind: Literal["occa"] = Field("occa", description="The paper's installation, as a pipe network.")
+    radius: PositiveMM = Field(550.0, description="Tube radius, mm.")
     side: PositiveMM = Field(1100.0, description="Length of the pentagon's ring branches, mm.")
     leg: PositiveMM = Field(550.0, description="Length of the vertical legs and end branches, mm.")
+    hoops: bool = Field(
+        True, description="Hold the middle ring of the seven branches between two nodes (the ring branches "
+        "and the links to the end nodes): without them no film of these proportions exists.",
+    )
 
     def base_faces(self) -> int:
         return 21 * self.sides * self.segments
@@ -214,7 +223,7 @@ class Relax(Section):
     tolerance: PositiveMM = Field(
         1e-6, description="Stop when the scale-free mean-curvature residual max |H|·L falls below this."
     )
-    max_iterations: int = Field(200, ge=1, le=100_000, description="Upper bound on solver iterations.")
+    max_iterations: int = Field(400, ge=1, le=100_000, description="Upper bound on solver iterations.")
     tangential: NonNegMM = Field(
         0.5, description="Weight of tangential regularisation that keeps quads fair for strips (0 = none)."
     )

@@ -53,7 +53,7 @@ def nominal_rings(rings: Any) -> list[Any]:
 
 def capture(p: Any, files: dict[str, bytes]) -> Artifact:
     """Boundary rings measured from photos of the rig (empty when the topology names none)."""
-    photos = p.topology.rings_from
+    photos = getattr(p.topology, "rings_from", None)
     if not photos:
         return Artifact(data={"rings": []})
     from pathlib import PurePosixPath
@@ -104,9 +104,10 @@ def _topology(t: Any, files: dict[str, bytes], rings: list[dict[str, Any]]) -> A
         import numpy as np
 
         return pipes.pipe_network(np.asarray(t.nodes, float), [tuple(b) for b in t.branches],
-                                  t.radius, t.sides, t.segments)
+                                  t.radius, t.sides, t.segments, hoops=t.hoops)
     if t.kind == "occa":
-        return topologies.occa(t.side, t.radius, t.leg, t.sides, t.segments)
+        nodes, branches = topologies.occa_network(t.side, t.leg)
+        return pipes.pipe_network(nodes, branches, t.radius, t.sides, t.segments, hoops=t.hoops)
     if t.kind == "mesh":
         data = files[t.path]
         if len(data) > t.max_bytes:
