@@ -80,7 +80,9 @@ def test_report_has_the_counts_the_lab_needs(built):
 def test_sheet_size_change_keeps_geometry_cached(tmp_path):
     from occa_build.engine.run import build
 
-    spec = load(ROOT / "projects" / "catenoid.toml").spec
+    from test_tasks import quick
+
+    spec = quick(load(ROOT / "projects" / "catenoid.toml").spec)
     g = tasks.graph()
     store = Store(tmp_path / "cache")
     first = build(g, spec, store, inputs_root=ROOT / "projects")

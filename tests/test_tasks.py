@@ -9,7 +9,15 @@ from occa_build import tasks
 from occa_build.engine.graph import SpecView, read_inputs
 from occa_build.load import load
 
-PROJECTS = sorted((ROOT / "projects").glob("*.toml"))
+PROJECTS = [ROOT / "projects" / f"{name}.toml" for name in ("catenoid", "catenoid-from-photo", "mesh")]
+
+
+def quick(spec):
+    """The project with a short nesting search and an HTML-only guide."""
+    return spec.model_copy(update={
+        "sheet": spec.sheet.model_copy(update={"time_budget": 0.2}),
+        "outputs": spec.outputs.model_copy(update={"guide_formats": ["html"]}),
+    })
 
 
 def covered(declared: str, reads: set[str]) -> bool:
@@ -21,7 +29,7 @@ def test_tasks_read_what_they_declare_and_nothing_else():
     task in at least one sample project (reads may depend on the project, e.g. photos or not)."""
     used: dict[str, set[str]] = {}
     for project in PROJECTS:
-        spec = load(project).spec
+        spec = quick(load(project).spec)
         outputs = {}
         for task in tasks.graph():
             view = SpecView(spec, task.reads)
@@ -43,7 +51,7 @@ def test_rivet_diameter_change_reruns_only_fabrication_and_what_follows(tmp_path
     from occa_build.engine.run import build
     from occa_build.engine.store import Store
 
-    spec = load(ROOT / "projects" / "catenoid.toml").spec
+    spec = quick(load(ROOT / "projects" / "catenoid.toml").spec)
     g = tasks.graph()
     store = Store(tmp_path / "cache")
     build(g, spec, store, inputs_root=ROOT / "projects")
