@@ -166,7 +166,7 @@ class Occa(Tubes):
     """The Occa installation (section 5.3): a closed pentagonal ring of four-legged nodes."""
 
     kind: Literal["occa"] = Field("occa", description="The paper's installation, as a pipe network.")
-    radius: PositiveMM = Field(550.0, description="Tube radius, mm.")
+    radius: PositiveMM = Field(450.0, description="Tube radius, mm.")
     side: PositiveMM = Field(1100.0, description="Length of the pentagon's ring branches, mm.")
     leg: PositiveMM = Field(550.0, description="Length of the vertical legs and end branches, mm.")
     hoops: bool = Field(
@@ -226,6 +226,11 @@ class Relax(Section):
     max_iterations: int = Field(400, ge=1, le=100_000, description="Upper bound on solver iterations.")
     tangential: NonNegMM = Field(
         0.5, description="Weight of tangential regularisation that keeps quads fair for strips (0 = none)."
+    )
+    start: Literal["input", "springs"] = Field(
+        "input",
+        description="Where 'minimal' starts: the subdivided mesh as it is, or its zero-length-spring "
+        "equilibrium (evenly spread quads; helps networks whose junctions would otherwise drag the quads).",
     )
 
 

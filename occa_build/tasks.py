@@ -163,27 +163,28 @@ def relaxed(p: Any, subdivided: Artifact) -> Artifact:
 
     from occa_build.geometry import relax
 
-    base = base_of(subdivided)
+    mesh = base_of(subdivided).mesh
     r = p.relax
+    if r.method == "none":
+        return Artifact(arrays={"vertices": mesh.vertices, "displacement": np.zeros(mesh.n_vertices)},
+                        data={"residuals": []}, report={"relax": {"method": "none"}})
     try:
-        if r.method == "minimal":
-            x, info = relax.relax_minimal(base.mesh, tol=r.tolerance, max_iterations=r.max_iterations,
-                                          tangential_weight=r.tangential)
-        elif r.method == "springs":
-            x, info = relax.relax_springs(base.mesh)
+        if r.method == "springs":
+            x, info = relax.relax_springs(mesh)
         else:
-            return Artifact(arrays={"vertices": base.mesh.vertices,
-                                    "displacement": np.zeros(base.mesh.n_vertices)},
-                            data={"residuals": []}, report={"relax": {"method": "none"}})
-    except relax.SurfaceCollapseError as exc:
-        raise UserError(f"relax: {exc}") from None
-    except ValueError as exc:
+            start = mesh.with_vertices(relax.relax_springs(mesh)[0]) if r.start == "springs" else mesh
+            x, info = relax.relax_minimal(start, tol=r.tolerance, max_iterations=r.max_iterations,
+                                          tangential_weight=r.tangential)
+    except ValueError as exc:  # SurfaceCollapseError included: its message says what to change
         raise UserError(f"relax: {exc}") from None
     summary = info.summary()
+    displacement = np.linalg.norm(x - mesh.vertices, axis=1)
+    summary["max_displacement"] = float(displacement.max(initial=0.0))
+    summary["start"] = r.start if r.method == "minimal" else "input"
     if r.method == "minimal" and not info.converged:
         summary["warning"] = (f"not converged after {info.iterations} iterations: max |H|·L "
                               f"{info.max_curvature:.3g} > relax.tolerance {r.tolerance:g}")
-    return Artifact(arrays={"vertices": x, "displacement": info.displacement},
+    return Artifact(arrays={"vertices": x, "displacement": displacement},
                     data={"residuals": list(info.residuals)}, report={"relax": summary})
 
 
@@ -479,7 +480,7 @@ TASKS: tuple[Task, ...] = (
          libs=("numpy",), files=("topology.path",), doc="base quad mesh of the topology"),
     Task("subdivided", subdivided, version=1, reads=("subdivision.steps", "limits.max_faces"),
          deps=("base_mesh",), libs=("numpy",), doc="Catmull-Clark / refine-strips subdivision"),
-    Task("relaxed", relaxed, version=1, reads=("relax",), deps=("subdivided",), libs=("numpy", "scipy"),
+    Task("relaxed", relaxed, version=2, reads=("relax",), deps=("subdivided",), libs=("numpy", "scipy"),
          doc="minimal-surface relaxation with the boundary fixed"),
     Task("model", model, version=1, reads=("outputs.model", "relax.tolerance"), deps=("subdivided", "relaxed"),
          libs=("numpy", "trimesh"), doc="surface model files (OBJ with quads, GLB, convergence plot)"),
