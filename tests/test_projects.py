@@ -16,18 +16,24 @@ from occa_build.load import load
 PROJECTS = sorted(p.stem for p in (ROOT / "projects").glob("*.toml"))
 
 
-def build(name: str, tmp: Path) -> dict:
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory) -> Path:
+    """One cache for the module: the Occa acceptance test reuses the end-to-end build's tasks."""
+    return tmp_path_factory.mktemp("cache")
+
+
+def build(name: str, tmp: Path, cache: Path) -> dict:
     loaded = load(ROOT / "projects" / f"{name}.toml")
     out = tmp / name
-    driver.build_project(loaded, tasks.graph(), Store(tmp / "cache"), out)
+    driver.build_project(loaded, tasks.graph(), Store(cache), out)
     return json.loads((out / "report.json").read_text())
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", PROJECTS)
-def test_project_builds_end_to_end(name, tmp_path):
+def test_project_builds_end_to_end(name, tmp_path, cache):
     spec = load(ROOT / "projects" / f"{name}.toml").spec
-    report = build(name, tmp_path)
+    report = build(name, tmp_path, cache)
     relax = report["relax"]
     assert relax["converged"] and relax["max_curvature"] < spec.relax.tolerance
     assert report["parts"] > 0 and report["sheets"] > 0 and not report["nesting"]["unplaced"]
@@ -38,10 +44,10 @@ def test_project_builds_end_to_end(name, tmp_path):
 
 
 @pytest.mark.slow
-def test_occa_matches_the_paper(tmp_path):
+def test_occa_matches_the_paper(tmp_path, cache):
     from occa_build.geometry import quadmesh
 
-    report = build("occa", tmp_path)
+    report = build("occa", tmp_path, cache)
     assert report["base"]["quads"] == 21 * 8 * 4
     assert report["subdivision"]["quads"] == 1344 and report["subdivision"]["odd_valence_vertices"] == 0
     assert report["strips"]["inner"] == report["strips"]["inner_closed"] == 84
