@@ -1,7 +1,8 @@
 """Nesting benchmark: ours vs rectpack (boxes), python-libnest2d (NFP) and spyrrow (strip packing).
 
 Usage:
-    python benchmarks/bench_nesting.py [--set occa|arcs|both] [--parts FILE.json|FILE.npz]
+    python benchmarks/bench_nesting.py [--project projects/occa.toml] [--set occa|arcs|both]
+                                       [--parts FILE.json|FILE.npz]
                                        [--budget 30] [--peer-seconds 30] [--no-peers]
 
 A parts file holds a list of parts. JSON: ``[{"id", "colour", "outline": [[x, y], ...],
@@ -48,6 +49,22 @@ def load_parts(path: Path) -> list[Part]:
     data = json.loads(path.read_text())
     return [part_from_arrays(d["id"], d["colour"], d["outline"], d.get("holes"), d.get("hole_diameter"),
                              d.get("engraving", ())) for d in data]
+
+
+def project_parts(project: Path) -> list[Part]:
+    """The real unrolled parts of a project: its graph built up to fabrication (cached in /tmp)."""
+    from occa_build import tasks
+    from occa_build.engine.run import build, load_output
+    from occa_build.engine.store import Store
+    from occa_build.fabrication.parts import unpack_parts
+    from occa_build.load import load
+
+    loaded = load(project)
+    store = Store(Path("/tmp/occa-bench-cache"))
+    graph = tasks.graph().upto(["fabrication"])
+    result = build(graph, loaded.spec, store, inputs_root=loaded.folder)
+    art = load_output(store, result, "fabrication")
+    return unpack_parts(art.arrays, art.data)
 
 
 def area(p: Part) -> float:
@@ -211,6 +228,8 @@ def main() -> None:
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--set", choices=["occa", "arcs", "both"], default="both")
+    ap.add_argument("--project", type=Path, default=ROOT / "projects" / "occa.toml",
+                    help="project whose real parts are nested (default projects/occa.toml; 'none' to skip)")
     ap.add_argument("--parts", type=Path, help="JSON or NPZ file of parts to nest instead of the synthetic sets")
     ap.add_argument("--budget", type=float, default=30.0, help="our time budget, s (deterministic evaluation budget)")
     ap.add_argument("--peer-seconds", type=float, default=30.0, help="spyrrow time budget, s")
@@ -224,6 +243,9 @@ def main() -> None:
         bench(a.parts.name, load_parts(a.parts), a.spacing or 5.0, a.rotation or "free", a.step or 15.0,
               a.budget, a.peer_seconds, peers)
         return
+    if str(a.project) != "none":
+        bench(f"real parts of {a.project.name}", project_parts(a.project), a.spacing or 5.0, a.rotation or "free",
+              a.step or 15.0, a.budget, a.peer_seconds, peers)
     if a.set in ("occa", "both"):
         bench("Occa-like (84 rings + 112 open strips)", occa_like(), a.spacing or 5.0, a.rotation or "free",
               a.step or 15.0, a.budget, a.peer_seconds, peers)

@@ -65,12 +65,13 @@ def repeated_occa(spec, copies: int):
 
 
 def stage_profile(spec) -> dict[str, tuple[float, float]]:
-    """Seconds and peak traced MiB of every task, run in order in this process."""
+    """Seconds and peak traced MiB of every task up to the cut files, run in order in this process."""
     from occa_build import tasks
     from occa_build.engine.graph import SpecView
 
     outputs, out = {}, {}
-    for task in tasks.graph():
+    graph = tasks.graph().upto(["cutfiles", "model", "film_check"])
+    for task in graph:
         extra = {"files": {}} if task.files else {}
         tracemalloc.start()
         t0 = time.perf_counter()
@@ -124,7 +125,9 @@ def main() -> int:
         body.append([st] + [f"{s:.2f}" for s in secs] + [f"{m:.0f}" for m in mem] + [expo])
     md += ["## Scale series (Occa network repeated; quads = 1,344 x copies)", "",
            "Seconds and peak traced memory per stage; the exponent is the slope of log seconds over log "
-           "quads (1 = linear; n log n fits about 1.1 over this range).", "", table(head, body), ""]
+           "quads (1 = linear; n log n fits about 1.1 over this range). The copies are separate structures, "
+           "so the assembly stages (one connected structure) are timed in the Occa build only.", "",
+           table(head, body), ""]
     if not args.quick:
         for script in ("bench_relax.py", "bench_nesting.py"):
             res = subprocess.run([sys.executable, str(HERE / script)], capture_output=True, text=True)
