@@ -444,7 +444,8 @@ def guide(p: Any, subdivided: Artifact, relaxed: Artifact, fabrication: Artifact
     info = GuideInfo(name=pr.name, title=pr.title, author=pr.author, paper=p.assembly.paper,
                      spares=p.rivets.spares, rivet_diameter=p.rivets.diameter, thickness=m.thickness,
                      material=m.name, inner_colour=m.inner_colour, outer_colour=m.outer_colour,
-                     version=f"occa-build {__version__}")
+                     version=f"occa-build {__version__}",
+                     prep_rivets=int((fabrication.arrays["rivets.kind"] != 0).sum()))
     res = _nest_result(nesting)
     placed = {q.part_id: q.sheet + 1 for q in res.placements}
     parts = _parts(fabrication)
@@ -501,7 +502,7 @@ TASKS: tuple[Task, ...] = (
                 "material.density", "material.thickness"),
          deps=("subdivided", "relaxed", "fabrication"), libs=("numpy", "scipy", "networkx"),
          doc="pre-assembly groups, assembly order, hanging points"),
-    Task("guide", guide, version=2,
+    Task("guide", guide, version=3,
          reads=("project", "assembly.paper", "rivets.spares", "rivets.diameter", "material",
                 "outputs.guide_formats"),
          deps=("subdivided", "relaxed", "fabrication", "nesting", "cutfiles", "assembly"),

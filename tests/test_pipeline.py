@@ -105,7 +105,7 @@ def test_guide_pdf_reads_back_with_the_report_totals(built):
     text = "\n".join(page.extract_text() for page in pdf.pages)
     crossing = report["rivets"] - report["fabrication"]["counts"]["rivets.lap"]
     assert report["assembly"]["rivets"] == crossing
-    assert str(crossing) in text
+    assert f"Rivets in total {report['rivets']}" in text  # crossing rivets and the tab/splice rivets
     steps, strips = report["steps"], report["strips"]
     placed = [tag for st in steps for tag in st["strips"]]
     assert len(placed) == len(set(placed)) == strips["inner"] + strips["outer"]  # each strip in one step

@@ -189,7 +189,7 @@ def guide_context(kit: Kit, grouping: Grouping, plan: Plan, suspension: Suspensi
     pts = np.concatenate([r.reshape(-1, 3) for r in kit.ribbons])
     size = np.ptp(pts, axis=0)
     inner = int(kit.is_inner.sum())
-    total = kit.n_rivets
+    total = kit.n_rivets + info.prep_rivets
     spares = spare_rivets(total, info.spares)
     groups = _groups(kit, sc, grouping, plan, names, com, content)
     crossing = None
@@ -206,7 +206,8 @@ def guide_context(kit: Kit, grouping: Grouping, plan: Plan, suspension: Suspensi
                   "groups": len(grouping.groups), "steps": len(plan.steps), "joins": len(plan.joins),
                   "size": " × ".join(f"{s:.0f}" for s in size), "mass": f"{kit.mass.sum():.1f}"},
         "tools": {"grip": f"{2 * info.thickness:g}", "diameter": f"{info.rivet_diameter:g}", "total": total,
-                  "group_rivets": total - len(grouping.cut_rivets), "join_rivets": len(grouping.cut_rivets),
+                  "prep_rivets": info.prep_rivets,
+                  "group_rivets": kit.n_rivets - len(grouping.cut_rivets), "join_rivets": len(grouping.cut_rivets),
                   "spares": spares, "spare_pct": f"{100 * info.spares:g}", "order": total + spares},
         "cover": dg.model_view(kit, sc, MAIN_VIEW, (w, 0.5 * h), "The finished installation"),
         "map": [dg.group_map(kit, sc, grouping.strip_group, MAIN_VIEW, (w, 0.34 * h), "Groups seen from above"),

@@ -47,6 +47,7 @@ class GuideInfo:
     inner_colour: str = "black"  # material.inner_colour
     outer_colour: str = "white"  # material.outer_colour
     version: str = ""  # build identifier printed on the cover (e.g. spec hash)
+    prep_rivets: int = 0  # rivets closing ring tabs and joining splices, set while preparing the parts
     epoch: int = 0  # PDF creation date, seconds since 1970 (SOURCE_DATE_EPOCH)
 
     def content_mm(self) -> tuple[float, float]:
