@@ -53,8 +53,11 @@ def _parser() -> argparse.ArgumentParser:
         "capture", help="measure boundary rings from photos of the rig, or print the ChArUco board",
         description="`occa-build capture PHOTO... --project FILE --out rings.toml` measures the rings "
         "(nominal rings and board from the project's [capture] table); `occa-build capture board "
-        "[--project FILE] --out board.pdf` writes the board to print (PDF or PNG, true scale).")
-    cap.add_argument("photos", nargs="+", metavar="PHOTO", help="photos, or the word 'board'")
+        "[--project FILE] --out board.pdf` writes the board to print (PDF or PNG, true scale); "
+        "`occa-build capture calibrate PHOTO... [--project FILE] --out camera.json` computes the camera "
+        "intrinsics from several views of the board (tilt and turn it between photos).")
+    cap.add_argument("photos", nargs="+", metavar="PHOTO",
+                     help="photos; or 'board'; or 'calibrate' followed by photos of the board")
     cap.add_argument("--project", type=Path, metavar="FILE", help="project file with [capture] settings")
     cap.add_argument("--out", type=Path, metavar="FILE", help="rings.toml (default) or board.pdf / board.png")
     cap.add_argument("--calibration", type=Path, metavar="FILE", help="saved camera calibration (JSON)")
@@ -200,8 +203,25 @@ def cmd_capture(args: argparse.Namespace) -> int:
         _say(args, f"wrote {out}: {board.squares_x} x {board.squares_y} squares of {board.square_mm:g} mm; "
                    f"print at 100 % and measure one square")
         return 0
-    from occa_build.capture import capture, load_calibration, rings_toml
+    from occa_build.capture import calibrate, capture, load_calibration, load_image, rings_toml
 
+    if args.photos[0] == "calibrate":
+        out = args.out or Path("camera.json")
+        try:
+            images = []
+            for path in args.photos[1:]:
+                try:
+                    data = Path(path).read_bytes()
+                except OSError as exc:
+                    raise UserError(f"{path}: cannot read: {exc.strerror}") from None
+                images.append((path, load_image(data, spec.limits.max_image_pixels, path)))
+            calib = calibrate(images, tasks.board_spec(spec.capture.board))
+        except CaptureError as exc:
+            raise UserError(str(exc)) from None
+        _atomic_write(out, calib.to_json().encode())
+        _say(args, f"wrote {out}: focal length {calib.K[0][0]:.1f} px, reprojection error {calib.rms:.3f} px "
+                   f"from {len(images)} views; use it as [capture] calibration = \"{out.name}\"")
+        return 0
     if not spec.capture.rings:
         raise UserError("capture: give --project FILE with [[capture.rings]] (approximate radius and centre "
                         "of each ring in the board frame)")

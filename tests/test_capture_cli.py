@@ -97,3 +97,18 @@ def test_bad_photos_give_one_line_and_exit_2(rig):
     no_rings.write_text("[project]\nname = 'x'\n")
     _one_line_error(run_cli("capture", "photos/catenoid_dry_view1.jpg", "--project", str(no_rings), cwd=d),
                     "capture.rings")
+
+
+def test_calibrate_command_recovers_the_focal_length(tmp_path):
+    from occa_build.capture.synth import encode, render, scene_for
+
+    names = []
+    for i, seed in enumerate((11, 12, 13, 14)):
+        img, gt = render(scene_for("clean", seed))
+        (tmp_path / f"cal{i}.png").write_bytes(encode(img))
+        names.append(f"cal{i}.png")
+    res = run_cli("capture", "calibrate", *names, "--out", "cam.json", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    cam = json.loads((tmp_path / "cam.json").read_text())
+    assert abs(cam["K"][0][0] - gt["K"][0][0]) / gt["K"][0][0] < 0.005
+    _one_line_error(run_cli("capture", "calibrate", "missing.png", cwd=tmp_path), "missing.png")
