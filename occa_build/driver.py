@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
+from collections.abc import Iterator
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -82,6 +84,20 @@ def collect(store: Store, graph: Graph, result: BuildResult, loaded: Loaded, spe
     return files
 
 
+@contextlib.contextmanager
+def running(store: Store, jobs: int, executor: str, scheduler: str | None) -> Iterator[Any]:
+    """An executor for one build, with the cache held against gc; closed however the build ends."""
+    try:
+        pool = make_executor(jobs, executor, scheduler)
+    except (RuntimeError, OSError) as exc:
+        raise UserError(f"--executor {executor}: {exc}") from None
+    try:
+        with store.shared():
+            yield pool
+    finally:
+        pool.close()
+
+
 def build_project(
     loaded: Loaded,
     graph: Graph,
@@ -95,17 +111,10 @@ def build_project(
     from occa_build.engine.outputs import write_tree
 
     t0 = time.perf_counter()
-    try:
-        pool = make_executor(jobs, executor, scheduler)
-    except (RuntimeError, OSError) as exc:
-        raise UserError(f"--executor {executor}: {exc}") from None
-    try:
-        with store.shared():
-            result = build(graph, loaded.spec, store, pool, scope=scope_of(loaded.path),
-                           on_event=on_event, read=graph.order, inputs_root=loaded.folder)
-            files = collect(store, graph, result, loaded)
-    finally:
-        pool.close()
+    with running(store, jobs, executor, scheduler) as pool:
+        result = build(graph, loaded.spec, store, pool, scope=scope_of(loaded.path),
+                       on_event=on_event, read=graph.order, inputs_root=loaded.folder)
+        files = collect(store, graph, result, loaded)
     write_tree(out, files)
     return Built(out, result, time.perf_counter() - t0, len(files))
 
@@ -140,21 +149,14 @@ def sweep_project(
     scope = scope_of(loaded.path)
     plan = {v.name: Variant(graph, v.spec, f"{scope}.{v.name}", frozenset(graph.order), loaded.folder)
             for v in variants}
-    try:
-        pool = make_executor(jobs, executor, scheduler)
-    except (RuntimeError, OSError) as exc:
-        raise UserError(f"--executor {executor}: {exc}") from None
     files: dict[str, bytes] = {}
     reports: dict[str, dict[str, Any]] = {}
-    try:
-        with store.shared():
-            results = build_variants(plan, store, pool, on_event)
-            for v in variants:
-                tree = collect(store, graph, results[v.name], loaded, v.spec)
-                reports[v.name] = json.loads(tree["report.json"])
-                files.update({f"variants/{v.name}/{rel}": data for rel, data in tree.items()})
-    finally:
-        pool.close()
+    with running(store, jobs, executor, scheduler) as pool:
+        results = build_variants(plan, store, pool, on_event)
+        for v in variants:
+            tree = collect(store, graph, results[v.name], loaded, v.spec)
+            reports[v.name] = json.loads(tree["report.json"])
+            files.update({f"variants/{v.name}/{rel}": data for rel, data in tree.items()})
     rows = sweep.summary_rows(variants, reports)
     files["summary.csv"] = sweep.summary_csv(rows)
     files["summary.html"] = sweep.summary_html(loaded.spec.project.name, rows)
