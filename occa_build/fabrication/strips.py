@@ -16,7 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from occa_build.errors import UserError
-from occa_build.geometry.quadmesh import boundary_vertices, edges, valence
+from occa_build.geometry import quadmesh
+from occa_build.geometry.quadmesh import boundary_vertices, valence
 
 INNER_CHOICES = ("rings", "edges-0-2", "edges-1-3")
 FAMILY_NAMES = ("edges-0-2", "edges-1-3")
@@ -93,19 +94,11 @@ class StripSet:
 
 
 def twin_half_edges(faces: np.ndarray) -> np.ndarray:
-    """(4F,) opposite half-edge of every half-edge, -1 on the boundary."""
-    _, inv = edges(faces)
-    counts = np.bincount(inv, minlength=int(inv.max(initial=-1)) + 1)
-    if counts.size and counts.max() > 2:
-        e = int(np.flatnonzero(counts > 2)[0])
-        raise StripError(f"an edge is shared by {counts[e]} faces: strips need a manifold quad mesh")
-    order = np.argsort(inv, kind="stable")
-    srt = inv[order]
-    pair = np.flatnonzero(srt[1:] == srt[:-1])
-    twin = np.full(len(inv), -1, np.int64)
-    twin[order[pair]] = order[pair + 1]
-    twin[order[pair + 1]] = order[pair]
-    return twin
+    """(4F,) opposite half-edge of every half-edge, -1 on the boundary; StripError if non-manifold."""
+    try:
+        return quadmesh.twin_half_edges(faces)
+    except ValueError as exc:
+        raise StripError(f"{exc}: strips need a manifold quad mesh") from None
 
 
 Walk = tuple[np.ndarray, np.ndarray, bool, tuple[str, str]]

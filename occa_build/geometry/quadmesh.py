@@ -77,8 +77,8 @@ def edge_face_counts(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return uniq, np.bincount(inverse, minlength=len(uniq))
 
 
-def face_adjacency(faces: np.ndarray) -> np.ndarray:
-    """(F, 4) index of the face across edge ``i`` of each face, -1 on the boundary.
+def twin_half_edges(faces: np.ndarray) -> np.ndarray:
+    """(4F,) index of the opposite half-edge of every half-edge, -1 on the boundary.
 
     Raises ValueError on an edge shared by more than two faces.
     """
@@ -90,11 +90,20 @@ def face_adjacency(faces: np.ndarray) -> np.ndarray:
     order = np.argsort(inverse, kind="stable")
     sorted_edge = inverse[order]
     pair = np.flatnonzero(sorted_edge[1:] == sorted_edge[:-1])
-    adj = np.full(len(inverse), -1, np.int64)
+    twin = np.full(len(inverse), -1, np.int64)
     a, b = order[pair], order[pair + 1]
-    adj[a] = b // 4
-    adj[b] = a // 4
-    return adj.reshape(-1, 4)
+    twin[a] = b
+    twin[b] = a
+    return twin
+
+
+def face_adjacency(faces: np.ndarray) -> np.ndarray:
+    """(F, 4) index of the face across edge ``i`` of each face, -1 on the boundary.
+
+    Raises ValueError on an edge shared by more than two faces.
+    """
+    twin = twin_half_edges(faces)
+    return np.where(twin >= 0, twin // 4, -1).reshape(-1, 4)
 
 
 def boundary_edges(faces: np.ndarray) -> np.ndarray:
