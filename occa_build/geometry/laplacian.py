@@ -41,7 +41,8 @@ def laplacian_pattern(faces: np.ndarray, n_vertices: int) -> LaplacianPattern:
     j = tri[:, [2, 0, 1]].reshape(-1)
     n = n_vertices
     diag = np.arange(n, dtype=np.int64)
-    keys = np.unique(np.concatenate([i * n + j, j * n + i, diag * n + diag]))
+    keys, slot = np.unique(np.concatenate([i * n + j, j * n + i, i * n + i, j * n + j, diag * n + diag]),
+                           return_inverse=True)
     rows = keys // n
     cols = keys % n
     indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=n))]).astype(np.int64)
@@ -51,34 +52,43 @@ def laplacian_pattern(faces: np.ndarray, n_vertices: int) -> LaplacianPattern:
         indptr=indptr,
         indices=cols.astype(np.int64),
         rows=rows,
-        slot_edges=np.searchsorted(keys, np.concatenate([i * n + j, j * n + i, i * n + i, j * n + j])),
-        diagonal=np.searchsorted(keys, diag * n + diag),
+        slot_edges=slot[: 4 * len(i)],
+        diagonal=slot[4 * len(i):],
     )
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of (N, 3) arrays (several times faster than np.cross)."""
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
 
 
 def corner_cotangents(vertices: np.ndarray, tri: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Cotangent at each triangle corner (T, 3) and each triangle's doubled area (T,)."""
-    p = vertices[tri]
-    e0 = p[:, 2] - p[:, 1]
-    e1 = p[:, 0] - p[:, 2]
-    e2 = p[:, 1] - p[:, 0]
-    cross = np.cross(e2, -e1)
+    p0, p1, p2 = (vertices[tri[:, k]] for k in range(3))
+    e0 = p2 - p1
+    e1 = p0 - p2
+    e2 = p1 - p0
+    cross = _cross(e1, e2)
     dbl = np.sqrt(np.einsum("ij,ij->i", cross, cross))
-    safe = np.maximum(dbl, 1e-300)
-    cot = np.stack(
-        [
-            -np.einsum("ij,ij->i", e2, e1) / safe,
-            -np.einsum("ij,ij->i", e0, e2) / safe,
-            -np.einsum("ij,ij->i", e1, e0) / safe,
-        ],
-        axis=1,
-    )
+    inv = -1.0 / np.maximum(dbl, 1e-300)
+    cot = np.empty((len(tri), 3))
+    cot[:, 0] = np.einsum("ij,ij->i", e2, e1) * inv
+    cot[:, 1] = np.einsum("ij,ij->i", e0, e2) * inv
+    cot[:, 2] = np.einsum("ij,ij->i", e1, e0) * inv
     return cot, dbl
 
 
-def cotan_laplacian(pattern: LaplacianPattern, vertices: np.ndarray) -> sp.csr_matrix:
-    """Positive semi-definite cotan Laplacian of the current positions on ``pattern``."""
-    cot, _ = corner_cotangents(vertices, pattern.triangles)
+def cotan_laplacian(pattern: LaplacianPattern, vertices: np.ndarray, cot: np.ndarray | None = None) -> sp.csr_matrix:
+    """Positive semi-definite cotan Laplacian of the current positions on ``pattern``.
+
+    ``cot`` may pass the corner cotangents of ``pattern.triangles`` already computed.
+    """
+    if cot is None:
+        cot, _ = corner_cotangents(vertices, pattern.triangles)
     w = 0.25 * cot.reshape(-1)
     nnz = len(pattern.indices)
     data = np.bincount(pattern.slot_edges, np.concatenate([-w, -w, w, w]), minlength=nnz)
@@ -94,8 +104,7 @@ def vertex_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
 
 def face_vector_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """(F, 3) vector area of each quad, half the cross product of its diagonals."""
-    p = vertices[faces]
-    return 0.5 * np.cross(p[:, 2] - p[:, 0], p[:, 3] - p[:, 1])
+    return 0.5 * _cross(vertices[faces[:, 2]] - vertices[faces[:, 0]], vertices[faces[:, 3]] - vertices[faces[:, 1]])
 
 
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -110,8 +119,12 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
 
 def mesh_area(vertices: np.ndarray, faces: np.ndarray) -> float:
     """Area of the quads, each the average of its two triangulations."""
-    _, dbl = corner_cotangents(vertices, quad_triangles(faces))
-    return float(dbl.sum() / 4.0)
+    p = [vertices[faces[:, k]] for k in range(4)]
+    total = 0.0
+    for a, b, c in ((0, 1, 2), (0, 2, 3), (0, 1, 3), (1, 2, 3)):
+        cross = _cross(p[b] - p[a], p[c] - p[a])
+        total += float(np.sqrt(np.einsum("ij,ij->i", cross, cross)).sum())
+    return total / 4.0
 
 
 def mean_curvature(

@@ -2,9 +2,9 @@
 
 ``relax_minimal`` is a damped Pinkall-Polthier iteration: each step solves one sparse SPD system
 ``(K + mu M) d = -grad A`` (``K`` the cotan Laplacian, ``M`` vertex areas), a descent direction
-for the true area, accepted only if it lowers the area, folds no face and moves no vertex more
-than a fraction of its edge length (``mu`` is raised until it does and lowered after easy
-steps). It first moves all coordinates, following the area-decreasing path into the nearest
+for the true area, accepted only if it lowers the area and changes no face's projected area by
+more than a bounded factor, so it folds none (``mu`` is raised until it does and lowered after
+easy steps; it starts at zero, the plain Pinkall-Polthier step). It first moves all coordinates, following the area-decreasing path into the nearest
 minimum; then only along vertex normals, with a tangential fairing move that keeps quads even
 for strips -- the discrete area alone degenerates quads tangentially. At the fixed point the
 normal component of the area gradient is zero: a discrete minimal surface.
@@ -23,6 +23,7 @@ import scipy.sparse.linalg as spla
 
 from occa_build.geometry.laplacian import (
     LaplacianPattern,
+    corner_cotangents,
     cotan_laplacian,
     face_vector_areas,
     laplacian_pattern,
@@ -141,10 +142,35 @@ def _collapse_error(x: np.ndarray, faces: np.ndarray, bad: np.ndarray, iteration
     )
 
 
-def _normal_system(L: sp.csr_matrix, normals: np.ndarray, pattern: LaplacianPattern) -> sp.csr_matrix:
-    """``N^T L N``: the Dirichlet energy of normal offsets ``t`` (x + t n)."""
-    data = L.data * np.einsum("ij,ij->i", normals[pattern.rows], normals[pattern.indices])
-    return sp.csr_matrix((data, pattern.indices, pattern.indptr), shape=L.shape)
+@dataclass(frozen=True)
+class _FreeBlock:
+    """Where the free-vertex block of the Laplacian pattern sits, computed once per relaxation."""
+
+    idx: np.ndarray
+    take: np.ndarray
+    indices: np.ndarray
+    indptr: np.ndarray
+    diagonal: np.ndarray
+
+    @classmethod
+    def of(cls, pattern: LaplacianPattern, free: np.ndarray) -> "_FreeBlock":
+        idx = np.flatnonzero(free)
+        remap = np.full(pattern.n_vertices, -1, np.int64)
+        remap[idx] = np.arange(len(idx))
+        keep = free[pattern.rows] & free[pattern.indices]
+        take = np.flatnonzero(keep)
+        counts = np.bincount(remap[pattern.rows[take]], minlength=len(idx))
+        indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+        position = np.full(len(pattern.indices), -1, np.int64)
+        position[take] = np.arange(len(take))
+        return cls(idx, take, remap[pattern.indices[take]], indptr, position[pattern.diagonal[idx]])
+
+    def matrix(self, data: np.ndarray, shift: np.ndarray) -> sp.csc_matrix:
+        """The symmetric free block of a pattern matrix with ``data``, plus ``diag(shift)``."""
+        block = data[self.take]
+        block[self.diagonal] += shift
+        n = len(self.idx)
+        return sp.csc_matrix((block, self.indices, self.indptr), shape=(n, n))
 
 
 @dataclass
@@ -156,44 +182,57 @@ class _State:
     gradient: np.ndarray
     normals: np.ndarray
     face_areas: np.ndarray
+    vertex_areas: np.ndarray
     area: float
     residual: float
 
+    @property
+    def inv_face_area2(self) -> np.ndarray:
+        return 1.0 / np.maximum(np.einsum("ij,ij->i", self.face_areas, self.face_areas), 1e-300)
+
 
 def _state(x: np.ndarray, faces: np.ndarray, free: np.ndarray, pattern: LaplacianPattern) -> _State:
-    """Cotan Laplacian, area gradient ``L x``, normals and max |H| * L of positions ``x``."""
-    L = cotan_laplacian(pattern, x)
-    h, _, normals = _curvature(L, x, faces, free)
+    """Cotan Laplacian, area gradient ``L x``, normals and max |H| * L of positions ``x`` (one cotangent pass)."""
+    cot, dbl = corner_cotangents(x, pattern.triangles)
+    L = cotan_laplacian(pattern, x, cot)
+    va = np.bincount(pattern.triangles.reshape(-1), np.repeat(dbl / 12.0, 3), minlength=len(x))
+    area = float(dbl.sum() / 4.0)
     fa = face_vector_areas(x, faces)
-    return _State(x, L, L @ x, normals, fa, mesh_area(x, faces), float(h.max(initial=0.0)))
+    idx = faces.reshape(-1)
+    rep = np.repeat(fa, 4, axis=0)
+    nsum = np.stack([np.bincount(idx, rep[:, k], minlength=len(x)) for k in range(3)], axis=1)
+    norm = np.linalg.norm(nsum, axis=1, keepdims=True)
+    normals = nsum / np.where(norm > 0, norm, 1.0)
+    gradient = L @ x
+    h = np.abs(np.einsum("ij,ij->i", normals, gradient) / (2.0 * np.maximum(va, 1e-300)))[free] * np.sqrt(area)
+    return _State(x, L, gradient, normals, fa, va, area, float(h.max(initial=0.0)))
 
 
 def _damped_step(
-    st: _State, faces: np.ndarray, free: np.ndarray, pattern: LaplacianPattern, edge_list: np.ndarray,
-    full: bool, mu: float, mu_floor: float, step_limit: float,
+    st: _State, faces: np.ndarray, block: _FreeBlock, pattern: LaplacianPattern, full: bool, mu: float, mu_floor: float, step_limit: float,
 ) -> tuple[np.ndarray, float]:
     """Accepted positions and damping after one Levenberg-Marquardt-damped Pinkall-Polthier step.
 
     Solves ``(K + mu M) d = -grad`` with ``K`` the cotan Laplacian (``full``) or its restriction
-    to vertex normals, ``M`` the vertex areas. ``mu`` grows until the step moves no vertex by
-    more than ``step_limit`` local edge lengths, folds no face and lowers the true area
-    (Armijo); it shrinks again after easy steps, so near the minimum this is the undamped
-    Pinkall-Polthier iteration. Returns ``(None, mu)`` when no damping gives such a step.
+    to vertex normals, ``M`` the vertex areas. ``mu`` grows until the step changes no face's
+    projected vector area by more than a factor ``exp(step_limit)`` (so it folds none) and
+    lowers the true area (Armijo); it shrinks again after easy steps, so near the minimum this
+    is the undamped Pinkall-Polthier iteration. The limit is on face distortion, not on
+    distance, so it does not tighten as the mesh is refined. Returns ``(None, mu)`` when no damping gives such a step.
     """
-    idx = np.flatnonzero(free)
+    idx = block.idx
     x = st.x
-    va = vertex_areas(x, faces)[idx]
-    h = _vertex_edge_length(x, edge_list)
-    K = st.L if full else _normal_system(st.L, st.normals, pattern)
-    kff = K[idx][:, idx]
+    va = st.vertex_areas[idx]
+    data = st.L.data if full else st.L.data * np.einsum("ij,ij->i", st.normals[pattern.rows], st.normals[pattern.indices])
     rhs = -st.gradient[idx] if full else -np.einsum("ij,ij->i", st.normals, st.gradient)[idx]
     while mu < 1e12 * mu_floor:
-        sol = spla.spsolve((kff + sp.diags(mu * va)).tocsc(), rhs, permc_spec="MMD_AT_PLUS_A")
+        sol = spla.spsolve(block.matrix(data, mu * va), rhs, permc_spec="MMD_AT_PLUS_A")
         d = np.zeros_like(x)
         d[idx] = sol if full else sol[:, None] * st.normals[idx]
-        reach = float((np.linalg.norm(d, axis=1) / h).max())
         cand = x + d
-        if reach <= step_limit and not np.any(np.einsum("ij,ij->i", face_vector_areas(cand, faces), st.face_areas) <= 0):
+        ratio = np.einsum("ij,ij->i", face_vector_areas(cand, faces), st.face_areas) * st.inv_face_area2
+        reach = float(np.abs(np.log(np.maximum(ratio, 1e-300))).max()) if ratio.min() > 0 else np.inf
+        if reach <= step_limit:
             if mesh_area(cand, faces) <= st.area + 1e-4 * float(np.sum(st.gradient * d)):
                 mu = mu / 3.0 if reach < 0.5 * step_limit else mu
                 return cand, (0.0 if mu < mu_floor else mu)
@@ -230,8 +269,8 @@ def relax_minimal(
     """Area-minimising relaxation with ``mesh.fixed`` held; stops when max |H| * L < ``tol``.
 
     Phase 1 takes damped full-position Pinkall-Polthier steps (preconditioned descent on the
-    true area, every vertex moving at most ``step_limit`` local edge lengths) so the surface
-    follows the area-decreasing path from the input instead of jumping past a local minimum.
+    true area, no face's projected area changing by more than a factor ``exp(step_limit)``) so
+    the surface follows the area-decreasing path from the input instead of jumping past a local minimum.
     Once an iteration lowers the area by less than ``switch`` (relative), phase 2 moves only
     along vertex normals (damped, same acceptance tests) and evens the quads by a tangential
     fairing move of ``tangential_weight`` (for at most ``tangential_iterations`` iterations;
@@ -246,12 +285,13 @@ def relax_minimal(
     faces = mesh.faces
     x0 = mesh.vertices
     pattern = laplacian_pattern(faces, len(x0))
+    block = _FreeBlock.of(pattern, free)
     edge_list, family = _edge_families(faces)
     area0 = np.linalg.norm(face_vector_areas(x0, faces), axis=1)
     if np.any(area0 <= 0):
         raise ValueError(f"face {int(np.argmin(area0))} has zero area in the input mesh")
     mu_floor = 1e-9 / float(np.median(_vertex_edge_length(x0, edge_list))) ** 2
-    mu = 1e9 * mu_floor
+    mu = 0.0
     fair_left = max_iterations if tangential_iterations is None else tangential_iterations
     st = _state(x0.copy(), faces, free, pattern)
     residuals = [st.residual]
@@ -263,7 +303,7 @@ def relax_minimal(
         if it >= max_iterations:
             break
         it += 1
-        x, mu = _damped_step(st, faces, free, pattern, edge_list, full, mu, mu_floor, step_limit)
+        x, mu = _damped_step(st, faces, block, pattern, full, mu, mu_floor, step_limit)
         if x is None:
             worst = np.linalg.norm(st.face_areas, axis=1) / area0
             raise _collapse_error(st.x, faces, worst <= worst.min(), it, "no step lowers the area without folding faces")
@@ -278,15 +318,15 @@ def relax_minimal(
         residuals.append(st.residual)
         if full and not harmonic and previous - st.area < switch * st.area:
             full = False
-    return st.x, _info(st.x, x0, faces, free, residuals, it, converged, "minimal")
+    return st.x, _info(st.x, x0, faces, free, residuals, it, converged, "minimal", pattern)
 
 
 def _info(
     x: np.ndarray, x0: np.ndarray, faces: np.ndarray, free: np.ndarray, residuals: list[float],
-    iterations: int, converged: bool, method: str,
+    iterations: int, converged: bool, method: str, pattern: LaplacianPattern | None = None,
 ) -> RelaxInfo:
     """Collect the RelaxInfo of final positions ``x``."""
-    pattern = laplacian_pattern(faces, len(x))
+    pattern = laplacian_pattern(faces, len(x)) if pattern is None else pattern
     L = cotan_laplacian(pattern, x)
     h, scale, _ = _curvature(L, x, faces, free)
     return RelaxInfo(
