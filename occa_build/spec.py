@@ -178,6 +178,39 @@ class Occa(Tubes):
         return 21 * self.sides * self.segments
 
 
+CellCount = Annotated[int, Field(ge=1, le=64)]
+
+
+class Gyroid(Tubes):
+    """A gyroid patch: tubes on one labyrinth (the srs net) of a box of cubic cells."""
+
+    kind: Literal["gyroid"] = Field("gyroid", description="Triply periodic gyroid labyrinth, as a pipe network.")
+    cell: PositiveMM = Field(1200.0, description="Edge of one cubic cell (the gyroid's period), mm.")
+    cells: tuple[CellCount, CellCount, CellCount] = Field(
+        (1, 1, 1), description="Cells along x, y and z; branches leaving the box end as open rings on its faces.",
+    )
+    radius: PositiveMM = Field(
+        220.0, description="Tube radius, mm; about 0.18 cell fills half the cell, as the gyroid's labyrinths do.",
+    )
+    hoops: bool = Field(
+        True, description="Hold the middle ring of every branch between two nodes: without them those tubes "
+        "(about 1.9 radii long, no boundary of their own) pinch.",
+    )
+
+    @model_validator(mode="after")
+    def _fits(self) -> "Gyroid":
+        if self.radius >= 0.3 * self.cell:
+            raise ValueError(f"radius {self.radius:g} must be below 0.3 x cell ({0.3 * self.cell:g}): "
+                             "the tubes would overlap at the junctions")
+        return self
+
+    def base_faces(self) -> int:
+        from occa_build.geometry.topologies import srs_counts
+
+        full, stubs = srs_counts(self.cells)
+        return self.sides * (full * self.segments + stubs * max(self.segments // 2, 1))
+
+
 class MeshFile(Section):
     """Your own quad mesh (OBJ, e.g. exported from Rhino); naked edges are the fixed boundary."""
 
@@ -200,6 +233,7 @@ Topology = Annotated[
     | Annotated[SixLegNode, Tag("six-leg-node")]
     | Annotated[PipeNetwork, Tag("pipe-network")]
     | Annotated[Occa, Tag("occa")]
+    | Annotated[Gyroid, Tag("gyroid")]
     | Annotated[MeshFile, Tag("mesh")],
     Discriminator(_kind),
 ]

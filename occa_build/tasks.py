@@ -108,6 +108,8 @@ def _topology(t: Any, files: dict[str, bytes], rings: list[dict[str, Any]]) -> A
     if t.kind == "occa":
         nodes, branches = topologies.occa_network(t.side, t.leg)
         return pipes.pipe_network(nodes, branches, t.radius, t.sides, t.segments, hoops=t.hoops)
+    if t.kind == "gyroid":
+        return topologies.gyroid(t.cell, t.radius, t.cells, t.sides, t.segments, t.hoops)
     if t.kind == "mesh":
         data = files[t.path]
         if len(data) > t.max_bytes:

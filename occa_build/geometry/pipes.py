@@ -36,7 +36,7 @@ def node_axis(directions: np.ndarray) -> np.ndarray:
         axis = perpendicular(directions[0]) if np.linalg.norm(c) < 1e-9 else _unit(c)
     else:
         axis = np.linalg.svd(directions)[2][-1]
-    k = int(np.argmax(np.abs(axis)))
+    k = int(np.argmax(np.round(np.abs(axis), 9)))  # ties (symmetric nodes) go to the first axis on every machine
     return axis if axis[k] > 0 else -axis
 
 
@@ -104,6 +104,7 @@ def pipe_network(
     segments: int = 4,
     node_axes: np.ndarray | None = None,
     hoops: bool = False,
+    branch_segments: Sequence[int] | None = None,
 ) -> Base:
     """Quad tubes of ``radius`` along ``branches`` (node index pairs), open ends fixed.
 
@@ -112,8 +113,13 @@ def pipe_network(
     two junctions has no boundary of its own and pinches when it is long for its radius, as a
     catenoid does past h/R = 1.3255; a hoop halves the unsupported length.
 
+    ``branch_segments`` optionally gives each branch its own number of quads along (default
+    ``segments`` for all), e.g. fewer on short stubs.
+
     ``node_axes`` (N, 3) optionally sets each junction's pole axis (zero rows = automatic:
-    the legs' least-squares normal). Faces: edge 0/2 around the tube, 1/3 along it; outward
+    the legs' least-squares normal). On an open end it gives the axis of the junction the
+    branch would meet beyond it: the stub then twists half way to it, so the open ring is the
+    middle ring of the whole branch and patches cut there join vertex to vertex. Faces: edge 0/2 around the tube, 1/3 along it; outward
     normals. Raises ValueError for odd ``sides``, unused or duplicate nodes/branches, legs
     parallel to their node axis, or branches too short for the radius.
     """
@@ -125,6 +131,9 @@ def pipe_network(
         raise ValueError(f"segments must be >= 1, got {segments}")
     if hoops and segments % 2:
         raise ValueError(f"hoops need an even number of segments, got {segments}")
+    seg = np.full(len(br), segments, np.int64) if branch_segments is None else np.asarray(branch_segments, np.int64)
+    if seg.shape != (len(br),) or np.any(seg < 1):
+        raise ValueError("branch_segments needs one count >= 1 per branch")
     if radius <= 0:
         raise ValueError("radius must be positive")
     if br.size and (br.min() < 0 or br.max() >= len(nodes)):
@@ -192,6 +201,9 @@ def pipe_network(
     junction_rings: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
     for b, (i, j) in enumerate(br.tolist()):
         length = lengths[b]
+        segments = int(seg[b])
+        if hoops and segments % 2 and i in axes and j in axes:
+            raise ValueError(f"branch {b}: hoops need an even number of segments, got {segments}")
         u = (nodes[j] - nodes[i]) / length
         f1 = perpendicular(u)
         f2 = np.cross(u, f1)
@@ -201,10 +213,15 @@ def pipe_network(
 
         psi_i = angle(axes[i]) if i in axes else 0.0
         step = 2.0 * np.pi / sides
+        beyond = None if node_axes is None or j in axes or i not in axes else np.asarray(node_axes, float)[j]
         if j in axes:
             delta = (angle(axes[j]) - psi_i) % (2.0 * np.pi)
             q_j = int(np.round(delta / step)) % sides
             twist = (delta - q_j * step + np.pi) % (2.0 * np.pi) - np.pi
+        elif beyond is not None and np.any(beyond):
+            delta = (angle(_unit(beyond)) - psi_i) % (2.0 * np.pi)
+            q_j = 0
+            twist = 0.5 * ((delta - np.round(delta / step) * step + np.pi) % (2.0 * np.pi) - np.pi)
         else:
             q_j, twist = 0, 0.0
         t0 = station.get((b, 0), 0.0)

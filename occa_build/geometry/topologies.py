@@ -213,6 +213,113 @@ def occa(
     return pipe_network(nodes, branches, radius, sides, segments)
 
 
+# The srs net (Laves graph, one labyrinth of the gyroid), I4_132 Wyckoff 8a, in cell units.
+SRS_NODES = np.array([[1, 1, 1], [3, 7, 5], [7, 5, 3], [5, 3, 7],
+                      [5, 5, 5], [7, 3, 1], [3, 1, 7], [1, 7, 3]], np.float64) / 8.0
+
+
+def _srs_edges() -> np.ndarray:
+    """The 12 edges of the srs net per cell: rows (i, j, sx, sy, sz) joining node i to node j of cell + s."""
+    shifts = np.stack(np.meshgrid(*[np.arange(-1, 2)] * 3, indexing="ij"), axis=-1).reshape(-1, 3)
+    d = SRS_NODES[None, :, None] + shifts[None, None] - SRS_NODES[:, None, None]
+    i, j, k = np.nonzero(np.abs(np.linalg.norm(d, axis=-1) - np.sqrt(2.0) / 4.0) < 1e-9)
+    keep = i < j
+    return np.column_stack([i[keep], j[keep], shifts[k[keep]]])
+
+
+SRS_EDGES = _srs_edges()
+
+
+SRS_WINDOW = np.array([0.0, 0.0, 0.25])
+
+
+def srs_network(cell: float, cells: tuple[int, int, int] = (1, 1, 1)) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Line network of one gyroid labyrinth (the srs net) on a box of ``cells`` cubic cells.
+
+    Every cell holds 8 three-valent nodes. The box is the window ``SRS_WINDOW + [0, cells)``
+    (in cells), shifted a quarter period along z so that even one cell is a single connected
+    piece (the unshifted cell cuts a three-legged corner junction off). Its faces cut edges at
+    their midpoints; a cut edge ends there as an open stub, and since the edge runs straight on
+    into the next cell, the open rings of neighbouring patches coincide: patches tile. Every
+    face of every boundary cell carries two open ends. The box is centred on the origin, cell
+    edge ``cell`` (mm). Returns nodes (N, 3), branches (B, 2) and which branches are stubs (B,).
+    """
+    n = np.asarray(cells, np.int64)
+    grid = np.stack(np.meshgrid(*[np.arange(k) for k in n], indexing="ij"), axis=-1).reshape(-1, 3)
+    local = (SRS_NODES - SRS_WINDOW) % 1.0 + SRS_WINDOW
+    nodes = (grid[:, None, :] + local[None]).reshape(-1, 3)
+    c = np.repeat(grid, len(SRS_EDGES), axis=0)
+    e = np.tile(SRS_EDGES, (len(grid), 1))
+    d = SRS_NODES[e[:, 1]] + e[:, 2:] - SRS_NODES[e[:, 0]]
+    a = np.ravel_multi_index(tuple(c.T), tuple(n)) * 8 + e[:, 0]
+    b = np.ravel_multi_index(tuple(c.T), tuple(n)) * 8 + e[:, 1]
+
+    def cell_of(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        k = np.floor(points - SRS_WINDOW + 1e-9).astype(np.int64)
+        inside = np.all((k >= 0) & (k < n), axis=1)
+        return np.where(inside[:, None], k, 0), inside
+
+    fwd_cell, fwd_in = cell_of(nodes[a] + d)
+    _, back_in = cell_of(nodes[b] - d)
+    full = np.column_stack([a[fwd_in], np.ravel_multi_index(tuple(fwd_cell[fwd_in].T), tuple(n)) * 8 + e[fwd_in, 1]])
+    starts = np.concatenate([a[~fwd_in], b[~back_in]])
+    ends = np.concatenate([nodes[a[~fwd_in]] + 0.5 * d[~fwd_in], nodes[b[~back_in]] - 0.5 * d[~back_in]])
+    branches = np.concatenate([full, np.column_stack([starts, len(nodes) + np.arange(len(starts))])])
+    stub = np.arange(len(branches)) >= len(full)
+    order = np.lexsort((branches[:, 1], branches[:, 0]))
+    centre = SRS_WINDOW + 0.5 * n
+    return (np.concatenate([nodes, ends]) - centre) * cell, branches[order], stub[order]
+
+
+def srs_counts(cells: tuple[int, int, int]) -> tuple[int, int]:
+    """(branches between nodes, open stubs) of ``srs_network(cell, cells)``, without building it."""
+    n = np.asarray(cells, np.int64)
+    local = (SRS_NODES - SRS_WINDOW) % 1.0 + SRS_WINDOW
+    d = SRS_NODES[SRS_EDGES[:, 1]] + SRS_EDGES[:, 2:] - SRS_NODES[SRS_EDGES[:, 0]]
+    shift = np.floor(local[SRS_EDGES[:, 0]] + d - SRS_WINDOW + 1e-9).astype(np.int64)
+    full = int(np.prod(np.maximum(n - np.abs(shift), 0), axis=1).sum())
+    return full, 24 * int(np.prod(n)) - 2 * full
+
+
+def gyroid(cell: float = 1200.0, radius: float = 220.0, cells: tuple[int, int, int] = (1, 1, 1),
+           sides: int = 8, segments: int = 4, hoops: bool = True) -> Base:
+    """A gyroid patch: quad tubes on one srs labyrinth of ``cells``, open ends fixed on the box faces.
+
+    Each cubic cell of edge ``cell`` holds 8 three-legged nodes and 12 branches of length
+    ``cell * sqrt(2) / 4``; branches leaving the box end as half-length stubs (``segments // 2``
+    quads along) whose open rings are centred on the box faces, two per face of each boundary
+    cell. Tube radius about 0.18 cell fills half the cell, as the gyroid's labyrinths do. Every
+    junction is 3-valent, so its two poles have valence 6 and all valences stay even.
+    ``hoops`` holds the middle ring of every branch between two nodes: those tubes have no
+    boundary of their own and pinch without it (h / r about 1.9).
+    """
+    from occa_build.geometry.pipes import pipe_network
+
+    nodes, branches, stub = srs_network(cell, cells)
+    segs = np.where(stub, max(segments // 2, 1), segments)
+    axes = np.zeros_like(nodes)
+    junction, end = branches[stub, 0], branches[stub, 1]
+    axes[end] = srs_axes()[srs_type(2.0 * nodes[end] - nodes[junction], cell, cells)]
+    return pipe_network(nodes, [tuple(b) for b in branches.tolist()], radius, sides, segments,
+                        node_axes=axes, hoops=hoops, branch_segments=segs.tolist())
+
+
+def srs_axes() -> np.ndarray:
+    """(8, 3) pole axis of each srs node type: the normal of its three coplanar legs."""
+    from occa_build.geometry.pipes import node_axis
+
+    d = SRS_NODES[SRS_EDGES[:, 1]] + SRS_EDGES[:, 2:] - SRS_NODES[SRS_EDGES[:, 0]]
+    legs = [np.concatenate([d[SRS_EDGES[:, 0] == t], -d[SRS_EDGES[:, 1] == t]]) for t in range(8)]
+    return np.array([node_axis(v / np.linalg.norm(v, axis=1, keepdims=True)) for v in legs])
+
+
+def srs_type(points: np.ndarray, cell: float, cells: tuple[int, int, int]) -> np.ndarray:
+    """Which of the 8 srs node types sits at each of ``points`` (mm, as ``srs_network`` places them)."""
+    p = points / cell + SRS_WINDOW + 0.5 * np.asarray(cells)
+    off = p[:, None, :] - SRS_NODES[None]
+    return np.argmin(np.linalg.norm(off - np.round(off), axis=2), axis=1)
+
+
 STAR_CRITICAL_LENGTH_RATIO = (1.1, 1.2)
 
 
