@@ -483,7 +483,7 @@ TASKS: tuple[Task, ...] = (
          libs=("numpy",), files=("topology.path",), doc="base quad mesh of the topology"),
     Task("subdivided", subdivided, version=1, reads=("subdivision.steps", "limits.max_faces"),
          deps=("base_mesh",), libs=("numpy",), doc="Catmull-Clark / refine-strips subdivision"),
-    Task("relaxed", relaxed, version=3, reads=("relax",), deps=("subdivided",), libs=("numpy", "scipy"),
+    Task("relaxed", relaxed, version=4, reads=("relax",), deps=("subdivided",), libs=("numpy", "scipy"),
          doc="minimal-surface relaxation with the boundary fixed"),
     Task("model", model, version=1, reads=("outputs.model", "relax.tolerance"), deps=("subdivided", "relaxed"),
          libs=("numpy", "trimesh"), doc="surface model files (OBJ with quads, GLB, convergence plot)"),

@@ -6,7 +6,8 @@ for the true area, accepted only if it lowers the area and changes no face's pro
 more than a bounded factor, so it folds none (``mu`` is raised until it does and lowered after
 easy steps; it starts at zero, the plain Pinkall-Polthier step). It first moves all coordinates, following the area-decreasing path into the nearest
 minimum; then only along vertex normals, with a tangential fairing move that keeps quads even
-for strips -- the discrete area alone degenerates quads tangentially. At the fixed point the
+for strips -- the discrete area alone degenerates quads tangentially. The fairing moves only
+regular (valence 4) vertices: at a pole the two strip families are not defined. At the fixed point the
 normal component of the area gradient is zero: a discrete minimal surface.
 
 Curvature is reported scale-free as ``|H| * L`` with ``H`` the mean curvature (mean of the
@@ -240,12 +241,12 @@ def _damped_step(
     return None, mu
 
 
-def _faired(x: np.ndarray, faces: np.ndarray, free: np.ndarray, fair: tuple[np.ndarray, np.ndarray], weight: float) -> np.ndarray:
-    """Positions after one tangential fairing move (halved while it would fold a face)."""
+def _faired(x: np.ndarray, faces: np.ndarray, movable: np.ndarray, fair: tuple[np.ndarray, np.ndarray], weight: float) -> np.ndarray:
+    """Positions after one tangential fairing move of the ``movable`` vertices (halved while it would fold a face)."""
     n = vertex_normals(x, faces)
     d = _fairing_move(x, *fair)
     d -= np.einsum("ij,ij->i", d, n)[:, None] * n
-    d = weight * np.where(free[:, None], d, 0.0)
+    d = weight * np.where(movable[:, None], d, 0.0)
     ref = face_vector_areas(x, faces)
     for _ in range(8):
         cand = x + d
@@ -286,6 +287,7 @@ def relax_minimal(
     x0 = mesh.vertices
     pattern = laplacian_pattern(faces, len(x0))
     block = _FreeBlock.of(pattern, free)
+    fairable = free & (np.bincount(faces.reshape(-1), minlength=len(x0)) == 4)
     edge_list, family = _edge_families(faces)
     area0 = np.linalg.norm(face_vector_areas(x0, faces), axis=1)
     if np.any(area0 <= 0):
@@ -308,7 +310,7 @@ def relax_minimal(
             worst = np.linalg.norm(st.face_areas, axis=1) / area0
             raise _collapse_error(st.x, faces, worst <= worst.min(), it, "no step lowers the area without folding faces")
         if not full and tangential_weight > 0 and fair_left > 0:
-            x = _faired(x, faces, free, (edge_list, family), tangential_weight)
+            x = _faired(x, faces, fairable, (edge_list, family), tangential_weight)
             fair_left -= 1
         shrunk = np.linalg.norm(face_vector_areas(x, faces), axis=1) < collapse_ratio * area0
         if shrunk.any():

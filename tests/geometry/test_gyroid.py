@@ -85,6 +85,18 @@ def test_gyroid_cell_relaxes_to_a_minimal_surface():
     assert np.array_equal(x[m.fixed], m.vertices[m.fixed])
 
 
+def test_tangential_fairing_evens_the_gyroid_strips():
+    """Fairing moves only regular vertices, so it converges at the three-legged junctions and
+    makes the strips more even than the area alone leaves them."""
+    m = refine_strips(gyroid()).mesh
+    start = m.with_vertices(relax_springs(m)[0])
+    _, plain = relax_minimal(start, tangential_weight=0.0)
+    _, faired = relax_minimal(start, tangential_weight=0.5)
+    assert plain.converged and faired.converged and faired.max_curvature < 1e-6
+    (f0, f1), (p0, p1) = faired.strip_width_variation, plain.strip_width_variation
+    assert f0 <= p0 and f1 < 0.5 * p1
+
+
 def test_gyroid_spec_refuses_overlapping_tubes():
     with pytest.raises(ValueError, match="below 0.3 x cell"):
         Gyroid(cell=1000.0, radius=320.0)
