@@ -234,25 +234,46 @@ _RIVET_FIELDS = ("centres", "axes", "face", "inner_strip", "outer_strip", "inner
                  "kind", "grip")
 
 
-def fabrication(p: Any, subdivided: Artifact, relaxed: Artifact) -> Artifact:
+_SEGMENT_FIELDS = ("strip", "index", "count", "start", "stop", "tab", "closure")
+
+
+def _fab_params(p: Any, **extra: Any) -> Any:
+    from occa_build.fabrication import fabricate as fab
+
+    return fab.FabParams(
+        inner=p.strips.inner, gap=p.strips.gap, allow_discontinuous=p.strips.allow_discontinuous,
+        thickness=p.material.thickness, inner_prefix=p.tags.inner_prefix, outer_prefix=p.tags.outer_prefix,
+        tab_quads=p.strips.tab_quads, **extra,
+    )
+
+
+def splices(p: Any, subdivided: Artifact, relaxed: Artifact) -> Artifact:
+    """How every strip is cut: closure tabs on rings, splices where a strip does not fit the sheet's bay."""
+    from occa_build.fabrication import fabricate as fab
+
+    params = _fab_params(p, sheet_width=p.sheet.width, sheet_height=p.sheet.height, sheet_margin=p.sheet.margin)
+    segments = fab.plan_splices(relaxed.arrays["vertices"], subdivided.arrays["faces"], params)
+    rows = [[int(getattr(g, k)) for k in _SEGMENT_FIELDS] for g in segments]
+    return Artifact(data={"segments": rows})
+
+
+def fabrication(p: Any, subdivided: Artifact, relaxed: Artifact, splices: Artifact) -> Artifact:
     """Strips, double layer, rivets, tags and unrolled parts (holes, closure tabs, splices)."""
     import numpy as np
 
     from occa_build.fabrication import fabricate as fab
     from occa_build.fabrication import glb, previews
+    from occa_build.fabrication.closures import Segment
     from occa_build.fabrication.parts import pack_parts
 
-    params = fab.FabParams(
-        inner=p.strips.inner, gap=p.strips.gap, allow_discontinuous=p.strips.allow_discontinuous,
-        thickness=p.material.thickness, rivet_diameter=p.rivets.diameter,
-        edge_clearance=p.rivets.edge_clearance, inner_prefix=p.tags.inner_prefix,
-        outer_prefix=p.tags.outer_prefix, text_height=p.tags.text_height, engrave=p.tags.engrave,
-        sheet_width=p.sheet.width, sheet_height=p.sheet.height, sheet_margin=p.sheet.margin,
-        tab_quads=p.strips.tab_quads, lap_rivets=p.rivets.lap_rivets, label_height=p.tags.label_height,
+    params = _fab_params(
+        p, rivet_diameter=p.rivets.diameter, edge_clearance=p.rivets.edge_clearance, text_height=p.tags.text_height,
+        engrave=p.tags.engrave, lap_rivets=p.rivets.lap_rivets, label_height=p.tags.label_height,
         engrave_margin=p.tags.margin,
     )
+    segments = [Segment(*row[:6], bool(row[6])) for row in splices.data["segments"]]
     faces = subdivided.arrays["faces"]
-    result = fab.fabricate(relaxed.arrays["vertices"], faces, params)
+    result = fab.fabricate(relaxed.arrays["vertices"], faces, params, segments)
     arrays, data = pack_parts(result.parts)
     arrays.update({f"rivets.{k}": getattr(result.rivets, k) for k in _RIVET_FIELDS})
     strip_faces = [st.faces for st in result.strips.strips]
@@ -489,10 +510,15 @@ TASKS: tuple[Task, ...] = (
          libs=("numpy", "trimesh"), doc="surface model files (OBJ with quads, GLB, convergence plot)"),
     Task("film_check", film_check, version=1, deps=("capture", "relaxed"), libs=("numpy",),
          doc="film neck from the photos beside the relaxed neck"),
-    Task("fabrication", fabrication, version=3,
+    Task("splices", splices, version=1,
+         reads=("strips", "material.thickness", "tags.inner_prefix", "tags.outer_prefix", "sheet.width",
+                "sheet.height", "sheet.margin"),
+         deps=("subdivided", "relaxed"), libs=("numpy", "shapely"),
+         doc="where strips are cut: closure tabs, splices where a strip does not fit the sheet"),
+    Task("fabrication", fabrication, version=4,
          reads=("strips", "material.thickness", "rivets.diameter", "rivets.edge_clearance", "rivets.lap_rivets",
-                "tags", "sheet.width", "sheet.height", "sheet.margin"),
-         deps=("subdivided", "relaxed"), libs=("numpy", "shapely", "trimesh"),
+                "tags"),
+         deps=("subdivided", "relaxed", "splices"), libs=("numpy", "shapely", "trimesh"),
          doc="strips, layers, rivets, tags, unrolled parts with closure tabs and splices"),
     Task("nesting", nesting, version=2, reads=("sheet", "cutter", "material"), deps=("fabrication",),
          libs=("numpy", "shapely", "opencv-contrib-python-headless"), doc="true-shape nesting on sheets"),

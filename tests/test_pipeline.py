@@ -77,7 +77,7 @@ def test_report_has_the_counts_the_lab_needs(built):
     assert r["cutting"]["machine_minutes"] > 0
 
 
-def test_sheet_size_change_keeps_geometry_cached(tmp_path):
+def test_sheet_size_change_reruns_only_nesting_and_what_follows(tmp_path):
     from occa_build.engine.run import build
 
     from test_tasks import quick
@@ -89,11 +89,16 @@ def test_sheet_size_change_keeps_geometry_cached(tmp_path):
     wider = spec.model_copy(update={"sheet": spec.sheet.model_copy(update={"width": 1100.0})})
     second = build(g, wider, store, inputs_root=ROOT / "projects")
     ran = set(second.ran())
-    assert not ran & {"base_mesh", "subdivided", "relaxed", "model"}
     assert {"nesting", "cutfiles"} <= ran
-    # the bay grew, every part still fits unsplit: fabrication's bytes are unchanged (early cutoff)
-    assert second.records["fabrication"].output == first.records["fabrication"].output
-    assert ran <= {"fabrication", "nesting"} | g.dependants("nesting")
+    # the splice check looks at the new sheet, finds every strip still fits whole: the parts stay cached
+    assert second.records["splices"].output == first.records["splices"].output
+    assert "fabrication" not in ran
+    assert ran <= {"splices", "nesting"} | g.dependants("nesting")
+    # a sheet too small for the rings splits them: then the parts must change
+    small = spec.model_copy(update={"sheet": spec.sheet.model_copy(update={"width": 500.0, "height": 500.0})})
+    third = build(g, small, store, inputs_root=ROOT / "projects", read=("fabrication",))
+    assert {"splices", "fabrication", "nesting"} <= set(third.ran())
+    assert third.records["fabrication"].output != first.records["fabrication"].output
 
 
 def test_guide_pdf_reads_back_with_the_report_totals(built):

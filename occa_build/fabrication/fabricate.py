@@ -7,6 +7,7 @@ with a one-line message for anything the user can fix.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -53,7 +54,7 @@ class FabParams:
     outer_prefix: str = "W"  # tags.outer_prefix
     text_height: float = 6.0  # tags.text_height
     engrave: bool = True  # tags.engrave
-    sheet_width: float = 1000.0  # sheet.width
+    sheet_width: float = 1000.0  # sheet.width (the bay: splice planning only)
     sheet_height: float = 1600.0  # sheet.height
     sheet_margin: float = 10.0  # sheet.margin
     tab_quads: int = 1  # proposed: strips.tab_quads
@@ -152,8 +153,28 @@ def _widths(v: np.ndarray, vn: np.ndarray, strips: StripSet, p: FabParams) -> li
     return out
 
 
-def fabricate(vertices: np.ndarray, faces: np.ndarray, params: FabParams = FabParams()) -> Fabrication:
-    """All parts, rivets and reports for a relaxed quad mesh (mm, faces CCW seen from outside)."""
+def plan_splices(vertices: np.ndarray, faces: np.ndarray, params: FabParams = FabParams()) -> tuple[Segment, ...]:
+    """The pieces every strip is cut into: one closure tab per ring, splices where it does not fit the bay.
+
+    The only part of the stage that depends on the sheet (``params.bay``); ``fabricate`` takes
+    its result, so a sheet change that splits no strip differently leaves the parts as they are.
+    """
+    p = params
+    _check_params(p)
+    v = np.asarray(vertices, np.float64)
+    f = np.asarray(faces, np.int64)
+    strips = extract_strips(v, f, p.inner, p.allow_discontinuous)
+    tags = strip_tags(strips, p.inner_prefix, p.outer_prefix)
+    return tuple(_plan(v, f, normals(v, f), face_diagonals(v, f), strips, tags, p))
+
+
+def fabricate(vertices: np.ndarray, faces: np.ndarray, params: FabParams = FabParams(),
+              segments: Sequence[Segment] | None = None) -> Fabrication:
+    """All parts, rivets and reports for a relaxed quad mesh (mm, faces CCW seen from outside).
+
+    ``segments`` (from :func:`plan_splices`) fixes how strips are cut; without it they are
+    planned here against ``params.bay``.
+    """
     p = params
     _check_params(p)
     v = np.asarray(vertices, np.float64)
@@ -163,7 +184,9 @@ def fabricate(vertices: np.ndarray, faces: np.ndarray, params: FabParams = FabPa
     diag = face_diagonals(v, f)
     tags = strip_tags(strips, p.inner_prefix, p.outer_prefix)
     _check_widths(v, vn, strips, tags, p)
-    segments = _plan(v, f, vn, diag, strips, tags, p)
+    segments = _plan(v, f, vn, diag, strips, tags, p) if segments is None else list(segments)
+    if any(g.strip >= len(strips.strips) for g in segments):
+        raise ValueError("segments refer to strips this mesh does not have")
 
     lap_f, lap_x = [], []
     for s_idx, s in enumerate(strips.strips):
