@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -62,6 +63,10 @@ class Profile:
     u_raw_lo: float
     u_raw_hi: float
     tier: int = 0
+
+    @cached_property
+    def low_max(self) -> float:
+        return float(self.low.max())
 
 
 def column_bounds(ring: np.ndarray, u_axis: int, origin: float, dx: float, n: int) -> tuple[np.ndarray, np.ndarray]:

@@ -10,6 +10,10 @@ from numpy.lib.stride_tricks import sliding_window_view
 from occa_build.fabrication.nest_geometry import Profile
 
 
+SUBSAMPLE = 8  # profile columns per sample in the lower bound of a column's offset
+BATCH = 32  # columns whose exact offset is computed at a time
+
+
 @dataclass
 class Spot:
     """A candidate position: profile, first column, v offset and its score (lower is better)."""
@@ -39,6 +43,19 @@ class SkylineSheet:
 
     def __post_init__(self) -> None:
         self.sky = np.full(self.columns, self.v_floor)
+        self._levels: list[np.ndarray] | None = None
+
+    def _window_max(self, nb: int) -> np.ndarray:
+        """Max of the skyline over every window of ``nb`` columns, O(columns) from a sparse table."""
+        if self._levels is None:
+            levels = [self.sky]
+            while 2 ** len(levels) <= self.columns:
+                prev, half = levels[-1], 2 ** (len(levels) - 1)
+                levels.append(np.maximum(prev[:-half], prev[half:]))
+            self._levels = levels
+        k = nb.bit_length() - 1
+        table = self._levels[k]
+        return np.maximum(table[: self.columns - nb + 1], table[nb - 2 ** k: nb - 2 ** k + self.columns - nb + 1])
 
     def best(self, profiles: list[Profile]) -> Spot | None:
         """Lowest-scoring feasible position, trying tier-1 rotations only when tier 0 has none."""
@@ -57,24 +74,47 @@ class SkylineSheet:
             nk = self.columns - nb + 1
             if nk <= 0 or self.sky.min() + prof.v_extent > self.v_limit + 1e-9:
                 continue
-            win = sliding_window_view(self.sky, nb)
-            voff = np.maximum((win - prof.low).max(axis=1), self.v_floor + self.gap_pad - prof.v_low)
-            top = voff + prof.v_high
-            ok = top <= self.v_limit + 1e-9
-            lo_k = int(np.ceil((self.u_min - self.u_origin - prof.u_raw_lo) / self.dx - 1e-9))
-            hi_k = int(np.floor((self.u_max - self.u_origin - prof.u_raw_hi) / self.dx + 1e-9))
-            ks = np.arange(nk)
-            ok &= (ks >= lo_k) & (ks <= hi_k)
-            if not ok.any():
+            # voff >= max(sky over the window) - max(low): when that cannot fit anywhere, neither can the part
+            if (self._window_max(nb) - prof.low_max).min() + prof.v_high > self.v_limit + 1e-9:
                 continue
-            mean_sky = (csum[nb:] - csum[:-nb]) / nb
-            gap = voff + prof.low.mean() - mean_sky
-            score = mean_sky + self.gap_weight * gap
-            score = np.where(ok, score, np.inf)
-            k = int(np.argmin(score))
-            if best is None or score[k] < best.score - 1e-9:
-                best = Spot(float(score[k]), prof, k, float(voff[k]))
+            spot = self._best_spot(csum, prof, nb, nk)
+            if spot is not None and (best is None or spot.score < best.score - 1e-9):
+                best = spot
         return best
+
+    def _best_spot(self, csum: np.ndarray, prof: Profile, nb: int, nk: int) -> Spot | None:
+        """Best position of one profile: the argmin over every column of the score, found by
+        bounding each column's offset from every ``SUBSAMPLE``-th profile column, then computing
+        exact offsets only for the columns whose bound could still win (same result as computing all)."""
+        floor = self.v_floor + self.gap_pad - prof.v_low
+        lo_k = int(np.ceil((self.u_min - self.u_origin - prof.u_raw_lo) / self.dx - 1e-9))
+        hi_k = int(np.floor((self.u_max - self.u_origin - prof.u_raw_hi) / self.dx + 1e-9))
+        ks = np.arange(nk)
+        win = sliding_window_view(self.sky, nb)
+        lower = np.maximum((win[:, ::SUBSAMPLE] - prof.low[::SUBSAMPLE]).max(axis=1), floor)
+        ok = (lower + prof.v_high <= self.v_limit + 1e-9) & (ks >= lo_k) & (ks <= hi_k)
+        if not ok.any():
+            return None
+        mean_sky = (csum[nb:] - csum[:-nb]) / nb
+        lmean = prof.low.mean()
+        w = self.gap_weight
+        bound = np.where(ok, mean_sky + w * (lower + lmean - mean_sky), np.inf)
+        order = np.lexsort((ks, bound))
+        order = order[np.isfinite(bound[order])]
+        best_score, best_k, best_v = np.inf, -1, 0.0
+        for start in range(0, len(order), BATCH):
+            chunk = order[start:start + BATCH]
+            if bound[chunk[0]] > best_score:
+                break
+            voff = np.maximum((win[chunk] - prof.low).max(axis=1), floor)
+            score = mean_sky[chunk] + w * (voff + lmean - mean_sky[chunk])
+            score = np.where(voff + prof.v_high <= self.v_limit + 1e-9, score, np.inf)
+            for k, sc, v in zip(chunk.tolist(), score.tolist(), voff.tolist()):
+                if sc < best_score or (sc == best_score and k < best_k):
+                    best_score, best_k, best_v = sc, k, v
+        if best_k < 0:
+            return None
+        return Spot(float(best_score), prof, best_k, float(best_v))
 
     def place(self, index: int, spot: Spot) -> np.ndarray:
         """Commit a spot; returns the translation (x, y) to apply after rotating the part."""
@@ -82,6 +122,7 @@ class SkylineSheet:
         nb = len(prof.low)
         seg = self.sky[k:k + nb]
         np.maximum(seg, spot.v_offset + prof.high, out=seg)
+        self._levels = None
         offset = np.zeros(2)
         offset[self.u_axis] = self.u_origin + k * self.dx - prof.u0
         offset[1 - self.u_axis] = spot.v_offset

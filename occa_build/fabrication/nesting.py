@@ -14,7 +14,7 @@ from occa_build.fabrication.parts import Part
 
 RotationMode = Literal["free", "steps", "locked"]
 Progress = Callable[[float, str], None]
-EVALUATIONS_PER_SECOND = 3000
+EVALUATIONS_PER_SECOND = 10000
 SPACING_EPS = 0.02
 
 
