@@ -6,12 +6,10 @@ has a default and a description. Loading with located errors lives in :mod:`occa
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
-
-from typing import Any
-
+import math
 import os
 from pathlib import Path
+from typing import Annotated, Any, Literal
 
 from pydantic import (AfterValidator, BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationInfo,
                       model_validator)
@@ -307,6 +305,12 @@ class Cutter(Section):
     min_hole: PositiveMM = Field(2.0, description="Smallest hole the cutter can make, mm.")
     cut_speed: PositiveMM = Field(50.0, description="Cutting speed, mm/s (for machine-time estimates).")
     engrave_speed: PositiveMM = Field(150.0, description="Engraving/scoring speed, mm/s.")
+    bay: tuple[PositiveMM, PositiveMM] = Field(
+        (980.0, 1580.0),
+        description="Largest part the cutter makes, mm, in any orientation: longer strips are spliced to fit. "
+        "Default: the sheet's usable area (sheet less margins). Give it to keep the parts, and their splices, "
+        "when you change the sheet: then only nesting and what follows re-run.",
+    )
     fume_extraction_rated: bool = Field(
         False,
         description="Set true only if your laser has fume extraction rated for chlorinated plastics; "
@@ -315,8 +319,8 @@ class Cutter(Section):
 
 
 class Sheet(Section):
-    width: PositiveMM = Field(1000.0, description="Sheet (or cutter bay) width, mm.")
-    height: PositiveMM = Field(1600.0, description="Sheet (or cutter bay) height, mm.")
+    width: PositiveMM = Field(1000.0, description="Sheet width, mm.")
+    height: PositiveMM = Field(1600.0, description="Sheet height, mm.")
     margin: NonNegMM = Field(10.0, description="Border left free around the sheet edge, mm.")
     spacing: NonNegMM = Field(5.0, description="Minimum distance between parts, mm (kerf is added).")
     rotation: Literal["free", "steps", "locked"] = Field(
@@ -473,6 +477,35 @@ class Project(Section):
         if getattr(self.topology, "rings_from", None) and len(self.capture.rings) < 2:
             raise ValueError("capture.rings: topology.rings_from needs at least two [[capture.rings]] "
                              "(approximate radius and centre of each ring in the board frame)")
+        return self
+
+    @model_validator(mode="before")
+    @classmethod
+    def _default_bay(cls, data: Any) -> Any:
+        """``cutter.bay`` not given: the sheet's usable area (when the sheet values are usable numbers)."""
+        if not isinstance(data, dict) or not isinstance(data.get("cutter", {}), dict):
+            return data
+        cutter, sheet = data.get("cutter", {}), data.get("sheet", {})
+        if "bay" in cutter or not isinstance(sheet, dict):
+            return data
+        try:
+            w, h, m = (float(sheet.get(k, Sheet.model_fields[k].default)) for k in ("width", "height", "margin"))
+        except (TypeError, ValueError):
+            return data
+        if not (math.isfinite(w) and math.isfinite(h) and math.isfinite(m)) or min(w, h) - 2 * m <= 0 or m < 0:
+            return data
+        return {**data, "cutter": {**cutter, "bay": [w - 2 * m, h - 2 * m]}}
+
+    @model_validator(mode="after")
+    def _bay_on_sheet(self) -> "Project":
+        s = self.sheet
+        usable = sorted((s.width - 2 * s.margin, s.height - 2 * s.margin))
+        bay = sorted(self.cutter.bay)
+        if bay[0] > usable[0] + 1e-9 or bay[1] > usable[1] + 1e-9:
+            raise ValueError(
+                f"cutter.bay: {self.cutter.bay[0]:g} x {self.cutter.bay[1]:g} mm parts would not fit the sheet's "
+                f"usable {usable[0]:g} x {usable[1]:g} mm (sheet.width/height less 2 x sheet.margin); set "
+                "cutter.bay to at most that")
         return self
 
     @model_validator(mode="after")

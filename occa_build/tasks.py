@@ -248,10 +248,10 @@ def _fab_params(p: Any, **extra: Any) -> Any:
 
 
 def splices(p: Any, subdivided: Artifact, relaxed: Artifact) -> Artifact:
-    """How every strip is cut: closure tabs on rings, splices where a strip does not fit the sheet's bay."""
+    """How every strip is cut: closure tabs on rings, splices where a strip does not fit the cutter's bay."""
     from occa_build.fabrication import fabricate as fab
 
-    params = _fab_params(p, sheet_width=p.sheet.width, sheet_height=p.sheet.height, sheet_margin=p.sheet.margin)
+    params = _fab_params(p, bay=tuple(p.cutter.bay))
     segments = fab.plan_splices(relaxed.arrays["vertices"], subdivided.arrays["faces"], params)
     rows = [[int(getattr(g, k)) for k in _SEGMENT_FIELDS] for g in segments]
     return Artifact(data={"segments": rows})
@@ -511,10 +511,9 @@ TASKS: tuple[Task, ...] = (
     Task("film_check", film_check, version=1, deps=("capture", "relaxed"), libs=("numpy",),
          doc="film neck from the photos beside the relaxed neck"),
     Task("splices", splices, version=1,
-         reads=("strips", "material.thickness", "tags.inner_prefix", "tags.outer_prefix", "sheet.width",
-                "sheet.height", "sheet.margin"),
+         reads=("strips", "material.thickness", "tags.inner_prefix", "tags.outer_prefix", "cutter.bay"),
          deps=("subdivided", "relaxed"), libs=("numpy", "shapely"),
-         doc="where strips are cut: closure tabs, splices where a strip does not fit the sheet"),
+         doc="where strips are cut: closure tabs, splices where a strip does not fit the cutter's bay"),
     Task("fabrication", fabrication, version=4,
          reads=("strips", "material.thickness", "rivets.diameter", "rivets.edge_clearance", "rivets.lap_rivets",
                 "tags"),

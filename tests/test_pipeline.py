@@ -90,13 +90,11 @@ def test_sheet_size_change_reruns_only_nesting_and_what_follows(tmp_path):
     second = build(g, wider, store, inputs_root=ROOT / "projects")
     ran = set(second.ran())
     assert {"nesting", "cutfiles"} <= ran
-    # the splice check looks at the new sheet, finds every strip still fits whole: the parts stay cached
-    assert second.records["splices"].output == first.records["splices"].output
-    assert "fabrication" not in ran
-    assert ran <= {"splices", "nesting"} | g.dependants("nesting")
-    # a sheet too small for the rings splits them: then the parts must change
-    small = spec.model_copy(update={"sheet": spec.sheet.model_copy(update={"width": 500.0, "height": 500.0})})
-    third = build(g, small, store, inputs_root=ROOT / "projects", read=("fabrication",))
+    assert ran <= {"nesting"} | g.dependants("nesting")  # parts are cut to the cutter's bay, not the sheet
+    # a smaller bay (on a smaller sheet) splits the rings: then the parts must change
+    small = spec.model_copy(update={"sheet": spec.sheet.model_copy(update={"width": 500.0, "height": 500.0}),
+                                    "cutter": spec.cutter.model_copy(update={"bay": (480.0, 480.0)})})
+    third = build(g, small, store, inputs_root=ROOT / "projects")
     assert {"splices", "fabrication", "nesting"} <= set(third.ran())
     assert third.records["fabrication"].output != first.records["fabrication"].output
 

@@ -67,3 +67,19 @@ def test_occa_matches_the_paper(tmp_path, cache):
     faces = np.array(faces)
     assert np.all(quadmesh.valence(faces, len(verts)) % 2 == 0)
     assert len(quadmesh.boundary_loops(faces)) == 14  # the open ends
+
+
+@pytest.mark.slow
+def test_occa_sheet_size_change_reruns_only_nesting_and_what_follows(cache):
+    """On the real graph: Occa's parts are cut to its cutter bay, so a larger sheet only re-nests."""
+    from occa_build.engine.run import build as run
+
+    loaded = load(ROOT / "projects" / "occa.toml")
+    g = tasks.graph()
+    first = run(g, loaded.spec, Store(cache), inputs_root=ROOT / "projects")
+    spec = loaded.spec.model_copy(update={"sheet": loaded.spec.sheet.model_copy(update={"width": 1250.0})})
+    second = run(g, spec, Store(cache), inputs_root=ROOT / "projects")
+    ran = set(second.ran())
+    assert "nesting" in ran and ran <= {"nesting"} | g.dependants("nesting")
+    assert second.records["fabrication"].output == first.records["fabrication"].output
+    assert second.records["nesting"].output != first.records["nesting"].output

@@ -145,3 +145,12 @@ def test_schema_describes_every_field():
 def test_safe_name(text, expected):
     assert safe_name(text) == expected
     assert "/" not in safe_name(text) and ".." not in safe_name(text)
+
+
+def test_bay_defaults_to_the_usable_sheet_and_may_not_exceed_it(project_file):
+    assert load(project_file("[sheet]\nwidth = 600\nheight = 700\nmargin = 5\n")).spec.cutter.bay == (590.0, 690.0)
+    assert load(project_file("[sheet]\nwidth = 600\nheight = 600\n[cutter]\nbay = [580, 500]\n")).spec.cutter.bay \
+        == (580.0, 500.0)
+    msg = error_of(project_file, "[sheet]\nwidth = 600\nheight = 600\n[cutter]\nbay = [980, 1580]\n")
+    assert "cutter.bay: 980 x 1580 mm parts would not fit the sheet's usable 580 x 580 mm" in msg
+    assert msg.startswith("occa.toml:")

@@ -54,17 +54,11 @@ class FabParams:
     outer_prefix: str = "W"  # tags.outer_prefix
     text_height: float = 6.0  # tags.text_height
     engrave: bool = True  # tags.engrave
-    sheet_width: float = 1000.0  # sheet.width (the bay: splice planning only)
-    sheet_height: float = 1600.0  # sheet.height
-    sheet_margin: float = 10.0  # sheet.margin
+    bay: tuple[float, float] = (980.0, 1580.0)  # cutter.bay (splice planning only)
     tab_quads: int = 1  # proposed: strips.tab_quads
     lap_rivets: int = 2  # proposed: rivets.lap_rivets (per lapped quad, even)
     label_height: float = 0.0  # proposed: tags.label_height (0 = text_height / 2, at least 2.5)
     engrave_margin: float = 1.0  # proposed: tags.margin
-
-    @property
-    def bay(self) -> tuple[float, float]:
-        return (self.sheet_width - 2.0 * self.sheet_margin, self.sheet_height - 2.0 * self.sheet_margin)
 
 
 @dataclass(frozen=True)
@@ -85,11 +79,8 @@ class Fabrication:
 
 
 def _check_params(p: FabParams) -> None:
-    bay = p.bay
-    if min(bay) <= 0:
-        raise UserError(
-            f"sheet.margin {p.sheet_margin:g} mm leaves no room on a {p.sheet_width:g} x {p.sheet_height:g} mm sheet"
-        )
+    if min(p.bay) <= 0:
+        raise UserError(f"cutter.bay {p.bay[0]:g} x {p.bay[1]:g} mm leaves no room for a part")
     if p.thickness <= 0 or p.rivet_diameter <= 0 or p.gap < 0 or p.edge_clearance < 0:
         raise UserError("material.thickness and rivets.diameter must be > 0, strips.gap and rivets.edge_clearance >= 0")
 
@@ -156,8 +147,8 @@ def _widths(v: np.ndarray, vn: np.ndarray, strips: StripSet, p: FabParams) -> li
 def plan_splices(vertices: np.ndarray, faces: np.ndarray, params: FabParams = FabParams()) -> tuple[Segment, ...]:
     """The pieces every strip is cut into: one closure tab per ring, splices where it does not fit the bay.
 
-    The only part of the stage that depends on the sheet (``params.bay``); ``fabricate`` takes
-    its result, so a sheet change that splits no strip differently leaves the parts as they are.
+    The only part of the stage that depends on the cutter's bay (``params.bay``); ``fabricate``
+    takes its result, so a bay change that splits no strip differently leaves the parts as they are.
     """
     p = params
     _check_params(p)

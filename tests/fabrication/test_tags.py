@@ -21,7 +21,7 @@ from occa_build.fabrication.tags import strip_tags
 def build(width: float = 1000.0, height: float = 1600.0):
     base = topologies.catenoid(300.0, 240.0, 24, 4)
     x, _ = relax_minimal(base.mesh)
-    return fabricate(x, base.mesh.faces, FabParams(sheet_width=width, sheet_height=height))
+    return fabricate(x, base.mesh.faces, FabParams(bay=(width - 20.0, height - 20.0)))
 
 
 def test_tags_are_unique_padded_and_in_strip_order():

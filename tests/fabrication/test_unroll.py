@@ -31,7 +31,7 @@ def mesh(name: str):
 @lru_cache(maxsize=None)
 def build(name: str, width: float = 1000.0, height: float = 1600.0):
     x, f = mesh(name)
-    return x, f, fabricate(x, f, FabParams(sheet_width=width, sheet_height=height))
+    return x, f, fabricate(x, f, FabParams(bay=(width - 20.0, height - 20.0)))
 
 
 CASES = [("catenoid",), ("four",), ("six",), ("long", 300.0, 200.0)]
@@ -158,7 +158,7 @@ def test_planar_strips_have_no_distortion_and_report_keys():
 def test_a_bay_smaller_than_one_quad_is_a_clear_error():
     x, f = mesh("catenoid")
     with pytest.raises(PartError, match="bay"):
-        fabricate(x, f, FabParams(sheet_width=60.0, sheet_height=60.0, sheet_margin=5.0))
+        fabricate(x, f, FabParams(bay=(50.0, 50.0)))
 
 
 def test_fabrication_is_deterministic():
