@@ -32,22 +32,25 @@ def _parser() -> argparse.ArgumentParser:
         p.add_argument("--cache", metavar="DIR", help="cache folder (default: $OCCA_BUILD_CACHE, "
                        "else .occa-cache/ beside the project file)")
 
+    def run_flags(p: argparse.ArgumentParser) -> None:
+        p.add_argument("--jobs", "-j", type=int, default=1, metavar="N", help="run independent tasks in N processes")
+        p.add_argument("--executor", choices=("local", "dask"), default="local",
+                       help="'local' (serial, or a process pool with --jobs) or 'dask' (pip install 'occa-build[dask]')")
+        p.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                       help="with --executor dask: an existing Dask scheduler (the cache folder must be shared)")
+        p.add_argument("--workers", type=int, metavar="N",
+                       help="with --executor dask and no --scheduler: start a local cluster of N workers "
+                            "(default: --jobs)")
+
     b = project_cmd("build", "build every output of a project")
     b.add_argument("--out", type=Path, metavar="DIR", help="output folder (default: build/<project name>/)")
     cache_flag(b)
-    b.add_argument("--jobs", "-j", type=int, default=1, metavar="N", help="run independent tasks in N processes")
-    b.add_argument("--executor", choices=("local", "dask"), default="local",
-                   help="'local' (serial, or a process pool with --jobs) or 'dask' (pip install 'occa-build[dask]')")
-    b.add_argument("--scheduler", metavar="tcp://HOST:PORT",
-                   help="with --executor dask: an existing Dask scheduler (the cache folder must be shared); "
-                        "without it a local cluster of --jobs workers is started")
+    run_flags(b)
 
     sw = project_cmd("sweep", "build every variant of the project's [sweep] table and compare them")
     sw.add_argument("--out", type=Path, metavar="DIR", help="output folder (default: build/<project name>-sweep/)")
     cache_flag(sw)
-    sw.add_argument("--jobs", "-j", type=int, default=1, metavar="N", help="run independent tasks in N processes")
-    sw.add_argument("--executor", choices=("local", "dask"), default="local", help="as for build")
-    sw.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="as for build")
+    run_flags(sw)
 
     cap = sub.add_parser(
         "capture", help="measure boundary rings from photos of the rig, or print the ChArUco board",
@@ -100,16 +103,13 @@ def cmd_build(args: argparse.Namespace) -> int:
     from occa_build.engine.store import Store
     from occa_build.load import load
 
-    if args.jobs < 1:
-        raise UserError(f"--jobs: expected a positive number, got {args.jobs}")
-    if args.scheduler and args.executor != "dask":
-        raise UserError("--scheduler needs --executor dask")
+    jobs = _jobs(args)
     loaded = load(args.project, args.allow_outside)
     graph = tasks.graph()
     store = Store(driver.cache_dir(loaded.path, args.cache), warn=_warn)
     out = args.out or driver.default_out(loaded)
     with _progress(args, graph) as on_event:
-        built = driver.build_project(loaded, graph, store, out, jobs=args.jobs, on_event=on_event,
+        built = driver.build_project(loaded, graph, store, out, jobs=jobs, on_event=on_event,
                                      executor=args.executor, scheduler=args.scheduler)
     ran = built.result.ran()
     _say(args, f"built {built.out} ({built.files} files): {len(ran)} ran, "
@@ -117,19 +117,33 @@ def cmd_build(args: argparse.Namespace) -> int:
     return 0
 
 
+def _jobs(args: argparse.Namespace) -> int:
+    """Worker count for the executor; one-line errors for flags that do not go together."""
+    if args.jobs < 1:
+        raise UserError(f"--jobs: expected a positive number, got {args.jobs}")
+    if args.scheduler and args.executor != "dask":
+        raise UserError("--scheduler needs --executor dask")
+    if args.workers is not None:
+        if args.executor != "dask" or args.scheduler:
+            raise UserError("--workers starts a local Dask cluster: it needs --executor dask and no --scheduler")
+        if args.workers < 1:
+            raise UserError(f"--workers: expected a positive number, got {args.workers}")
+        return args.workers
+    return args.jobs
+
+
 def cmd_sweep(args: argparse.Namespace) -> int:
     from occa_build import driver, tasks
     from occa_build.engine.store import Store
     from occa_build.load import load
 
-    if args.jobs < 1:
-        raise UserError(f"--jobs: expected a positive number, got {args.jobs}")
+    jobs = _jobs(args)
     loaded = load(args.project, args.allow_outside)
     graph = tasks.graph()
     store = Store(driver.cache_dir(loaded.path, args.cache), warn=_warn)
     out = args.out or Path("build") / f"{driver.safe_name(loaded.spec.project.name)}-sweep"
     with _progress(args, graph) as on_event:
-        swept = driver.sweep_project(loaded, graph, store, out, jobs=args.jobs, on_event=on_event,
+        swept = driver.sweep_project(loaded, graph, store, out, jobs=jobs, on_event=on_event,
                                      executor=args.executor, scheduler=args.scheduler)
     ran = sum(len(r.ran()) for r in swept.results.values())
     _say(args, f"swept {swept.variants} variants into {swept.out}: {ran} tasks ran, {swept.seconds:.2f} s")
