@@ -39,7 +39,7 @@ def tree_bytes(folder: Path) -> dict[str, bytes]:
         if p.is_file():
             rel = p.relative_to(folder).as_posix()
             data = p.read_bytes()
-            if rel == "report.json":
+            if p.name == "report.json":
                 rep = json.loads(data)
                 for t in rep.get("tasks", {}).values():
                     for k in ("status", "seconds", "compute_seconds"):
