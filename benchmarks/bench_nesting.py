@@ -82,7 +82,7 @@ def by_colour(parts: list[Part]) -> dict[str, list[Part]]:
 
 def run_ours(parts: list[Part], gap: float, rotation: str, step: float, budget: float) -> dict:
     """Our nester with the given rotation rule and time budget (evaluation budget derived from it)."""
-    spec = SheetSpec(W, H, MARGIN, gap, 0.0, rotation, step, budget, resolution=2.0)
+    spec = SheetSpec(W, H, MARGIN, gap, 0.0, rotation, step, budget)
     t = time.perf_counter()
     r = nest(parts, spec)
     dt = time.perf_counter() - t
@@ -167,6 +167,20 @@ def run_libnest2d(parts: list[Part], gap: float, rotations: int) -> dict | None:
     return dict(sheets=total, split=split, util=sum(map(area, parts)) / (total * W * H), seconds=dt)
 
 
+def _spyrrow_orientations(p: Part, rotation: str, step: float) -> list[float] | None:
+    """Orientations spyrrow may use. 'free' is continuous, but spyrrow's first placement cannot find
+    the one exact angle at which a part nearly as wide as the strip fits (Occa's B-38b: 971 mm in a
+    980 mm strip), so free parts get a 5-degree grid plus both angles laying their long side along it."""
+    if rotation == "locked":
+        return [0.0, 180.0]
+    if rotation == "steps":
+        return list(np.arange(0.0, 360.0, step))
+    from occa_build.fabrication.nest_geometry import long_axis_angle
+
+    along = -long_axis_angle(p.outline) % 360.0
+    return sorted({round(a, 6) for a in [*np.arange(0.0, 360.0, 5.0), along, (along + 180.0) % 360.0]})
+
+
 def run_spyrrow(parts: list[Part], gap: float, rotation: str, step: float, seconds: float) -> dict | None:
     """spyrrow strip packing per colour: strip of usable sheet width, density = part area / strip area."""
     try:
@@ -178,10 +192,8 @@ def run_spyrrow(parts: list[Part], gap: float, rotation: str, step: float, secon
     lengths, part_area = {}, 0.0
     per = max(1, int(round(seconds / max(1, len(by_colour(parts))))))
     for colour, group in by_colour(parts).items():
-        kw = {"allowed_orientations": None} if rotation == "free" else (
-            {"allowed_orientations": [0.0, 180.0]} if rotation == "locked" else
-            {"allowed_orientations": list(np.arange(0.0, 360.0, step))})
-        items = [spyrrow.Item(p.id, [tuple(map(float, q)) for q in p.outline], demand=1, **kw) for p in group]
+        items = [spyrrow.Item(p.id, [tuple(map(float, q)) for q in p.outline], demand=1,
+                              allowed_orientations=_spyrrow_orientations(p, rotation, step)) for p in group]
         inst = spyrrow.StripPackingInstance(colour, W - 2 * MARGIN, items)
         cfg = spyrrow.StripPackingConfig(total_computation_time=per, min_items_separation=gap, seed=0,
                                          num_workers=2)
