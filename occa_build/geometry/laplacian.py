@@ -95,10 +95,14 @@ def cotan_laplacian(pattern: LaplacianPattern, vertices: np.ndarray, cot: np.nda
     return sp.csr_matrix((data, pattern.indices, pattern.indptr), shape=(pattern.n_vertices,) * 2)
 
 
-def vertex_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Barycentric area per vertex: a third of each adjacent triangle, both splits averaged."""
+def vertex_areas(vertices: np.ndarray, faces: np.ndarray, dbl: np.ndarray | None = None) -> np.ndarray:
+    """Barycentric area per vertex: a third of each adjacent triangle, both splits averaged.
+
+    ``dbl`` may pass the doubled areas of ``quad_triangles(faces)`` already computed.
+    """
     tri = quad_triangles(faces)
-    _, dbl = corner_cotangents(vertices, tri)
+    if dbl is None:
+        _, dbl = corner_cotangents(vertices, tri)
     return np.bincount(tri.reshape(-1), np.repeat(dbl / 12.0, 3), minlength=len(vertices))
 
 
@@ -107,9 +111,9 @@ def face_vector_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return 0.5 * _cross(vertices[faces[:, 2]] - vertices[faces[:, 0]], vertices[faces[:, 3]] - vertices[faces[:, 1]])
 
 
-def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Unit area-weighted vertex normals from the quads' vector areas."""
-    fa = face_vector_areas(vertices, faces)
+def vertex_normals(vertices: np.ndarray, faces: np.ndarray, fa: np.ndarray | None = None) -> np.ndarray:
+    """Unit area-weighted vertex normals from the quads' vector areas (``fa``, if already computed)."""
+    fa = face_vector_areas(vertices, faces) if fa is None else fa
     idx = faces.reshape(-1)
     rep = np.repeat(fa, 4, axis=0)
     n = np.stack([np.bincount(idx, rep[:, k], minlength=len(vertices)) for k in range(3)], axis=1)

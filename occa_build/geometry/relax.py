@@ -4,11 +4,12 @@
 ``(K + mu M) d = -grad A`` (``K`` the cotan Laplacian, ``M`` vertex areas), a descent direction
 for the true area, accepted only if it lowers the area and changes no face's projected area by
 more than a bounded factor, so it folds none (``mu`` is raised until it does and lowered after
-easy steps; it starts at zero, the plain Pinkall-Polthier step). It first moves all coordinates, following the area-decreasing path into the nearest
-minimum; then only along vertex normals, with a tangential fairing move that keeps quads even
-for strips -- the discrete area alone degenerates quads tangentially. The fairing moves only
-regular (valence 4) vertices: at a pole the two strip families are not defined. At the fixed point the
-normal component of the area gradient is zero: a discrete minimal surface.
+easy steps; it starts at zero, the plain Pinkall-Polthier step). It first moves all
+coordinates, following the area-decreasing path into the nearest minimum; then only along
+vertex normals, with a tangential fairing move that keeps quads even for strips -- the
+discrete area alone degenerates quads tangentially. The fairing moves only
+regular (valence 4) vertices: at a pole the two strip families are not defined. At the fixed
+point the normal component of the area gradient is zero: a discrete minimal surface.
 
 Curvature is reported scale-free as ``|H| * L`` with ``H`` the mean curvature (mean of the
 principal curvatures) and ``L = sqrt(area)`` of the current surface.
@@ -187,30 +188,23 @@ class _State:
     area: float
     residual: float
 
-    @property
-    def inv_face_area2(self) -> np.ndarray:
-        return 1.0 / np.maximum(np.einsum("ij,ij->i", self.face_areas, self.face_areas), 1e-300)
-
 
 def _state(x: np.ndarray, faces: np.ndarray, free: np.ndarray, pattern: LaplacianPattern) -> _State:
-    """Cotan Laplacian, area gradient ``L x``, normals and max |H| * L of positions ``x`` (one cotangent pass)."""
+    """Cotan Laplacian, area gradient ``L x``, normals and max |H| * L of ``x``, from one cotangent pass."""
     cot, dbl = corner_cotangents(x, pattern.triangles)
     L = cotan_laplacian(pattern, x, cot)
-    va = np.bincount(pattern.triangles.reshape(-1), np.repeat(dbl / 12.0, 3), minlength=len(x))
+    va = vertex_areas(x, faces, dbl)
     area = float(dbl.sum() / 4.0)
     fa = face_vector_areas(x, faces)
-    idx = faces.reshape(-1)
-    rep = np.repeat(fa, 4, axis=0)
-    nsum = np.stack([np.bincount(idx, rep[:, k], minlength=len(x)) for k in range(3)], axis=1)
-    norm = np.linalg.norm(nsum, axis=1, keepdims=True)
-    normals = nsum / np.where(norm > 0, norm, 1.0)
+    normals = vertex_normals(x, faces, fa)
     gradient = L @ x
     h = np.abs(np.einsum("ij,ij->i", normals, gradient) / (2.0 * np.maximum(va, 1e-300)))[free] * np.sqrt(area)
     return _State(x, L, gradient, normals, fa, va, area, float(h.max(initial=0.0)))
 
 
 def _damped_step(
-    st: _State, faces: np.ndarray, block: _FreeBlock, pattern: LaplacianPattern, full: bool, mu: float, mu_floor: float, step_limit: float,
+    st: _State, faces: np.ndarray, block: _FreeBlock, pattern: LaplacianPattern, full: bool, mu: float,
+    mu_floor: float, step_limit: float,
 ) -> tuple[np.ndarray, float]:
     """Accepted positions and damping after one Levenberg-Marquardt-damped Pinkall-Polthier step.
 
@@ -219,19 +213,22 @@ def _damped_step(
     projected vector area by more than a factor ``exp(step_limit)`` (so it folds none) and
     lowers the true area (Armijo); it shrinks again after easy steps, so near the minimum this
     is the undamped Pinkall-Polthier iteration. The limit is on face distortion, not on
-    distance, so it does not tighten as the mesh is refined. Returns ``(None, mu)`` when no damping gives such a step.
+    distance, so it does not tighten as the mesh is refined. Returns ``(None, mu)`` when no
+    damping gives such a step.
     """
     idx = block.idx
     x = st.x
     va = st.vertex_areas[idx]
-    data = st.L.data if full else st.L.data * np.einsum("ij,ij->i", st.normals[pattern.rows], st.normals[pattern.indices])
+    data = st.L.data if full else \
+        st.L.data * np.einsum("ij,ij->i", st.normals[pattern.rows], st.normals[pattern.indices])
+    inv_area2 = 1.0 / np.maximum(np.einsum("ij,ij->i", st.face_areas, st.face_areas), 1e-300)
     rhs = -st.gradient[idx] if full else -np.einsum("ij,ij->i", st.normals, st.gradient)[idx]
     while mu < 1e12 * mu_floor:
         sol = spla.spsolve(block.matrix(data, mu * va), rhs, permc_spec="MMD_AT_PLUS_A")
         d = np.zeros_like(x)
         d[idx] = sol if full else sol[:, None] * st.normals[idx]
         cand = x + d
-        ratio = np.einsum("ij,ij->i", face_vector_areas(cand, faces), st.face_areas) * st.inv_face_area2
+        ratio = np.einsum("ij,ij->i", face_vector_areas(cand, faces), st.face_areas) * inv_area2
         reach = float(np.abs(np.log(np.maximum(ratio, 1e-300))).max()) if ratio.min() > 0 else np.inf
         if reach <= step_limit:
             if mesh_area(cand, faces) <= st.area + 1e-4 * float(np.sum(st.gradient * d)):
@@ -241,7 +238,8 @@ def _damped_step(
     return None, mu
 
 
-def _faired(x: np.ndarray, faces: np.ndarray, movable: np.ndarray, fair: tuple[np.ndarray, np.ndarray], weight: float) -> np.ndarray:
+def _faired(x: np.ndarray, faces: np.ndarray, movable: np.ndarray, fair: tuple[np.ndarray, np.ndarray],
+            weight: float) -> np.ndarray:
     """Positions after one tangential fairing move of the ``movable`` vertices (halved while it would fold a face)."""
     n = vertex_normals(x, faces)
     d = _fairing_move(x, *fair)
