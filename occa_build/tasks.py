@@ -450,12 +450,14 @@ def assembly(p: Any, subdivided: Artifact, relaxed: Artifact, fabrication: Artif
 
 
 def guide(p: Any, subdivided: Artifact, relaxed: Artifact, fabrication: Artifact, nesting: Artifact,
-          cutfiles: Artifact, assembly: Artifact) -> Artifact:
+          assembly: Artifact) -> Artifact:
     """guide/guide.html and guide/guide.pdf: the crew's printed manual."""
     from occa_build import __version__
     from occa_build.assembly import BomRow, GuideInfo, guide_html, guide_pdf
     from occa_build.assembly import records
     from occa_build.fabrication import machine
+    from occa_build.fabrication.nesting import placed_parts
+    from occa_build.fabrication.previews import sheet_thumbnail_svg
 
     if not p.outputs.guide_formats:
         return Artifact()
@@ -474,7 +476,8 @@ def guide(p: Any, subdivided: Artifact, relaxed: Artifact, fabrication: Artifact
     parts = _parts(fabrication)
     bom = [BomRow(q.id, q.strip, q.colour, machine.centreline_length(q), len(q.holes), str(placed.get(q.id, "")))
            for q in parts]
-    sheets = [data for name, data in sorted(cutfiles.files.items()) if name.endswith(".svg")]
+    on_sheet = placed_parts(parts, res)
+    sheets = [sheet_thumbnail_svg(s.width, s.height, s.colour, on_sheet[s.index]) for s in res.sheets]
     html = guide_html(kit, grouping, order, hanging, info, bom, sheets)
     files = {}
     if "html" in p.outputs.guide_formats:
@@ -529,10 +532,10 @@ TASKS: tuple[Task, ...] = (
                 "material.density", "material.thickness"),
          deps=("subdivided", "relaxed", "fabrication"), libs=("numpy", "scipy", "networkx"),
          doc="pre-assembly groups, assembly order, hanging points"),
-    Task("guide", guide, version=3,
+    Task("guide", guide, version=5,
          reads=("project", "assembly.paper", "rivets.spares", "rivets.diameter", "material",
                 "outputs.guide_formats"),
-         deps=("subdivided", "relaxed", "fabrication", "nesting", "cutfiles", "assembly"),
+         deps=("subdivided", "relaxed", "fabrication", "nesting", "assembly"),
          libs=("numpy", "jinja2", "weasyprint", "pydyf", "fonttools", "shapely"),
          doc="printable assembly guide (HTML + PDF)"),
     Task("bom", bom, version=2, deps=("fabrication", "nesting", "assembly"), libs=("shapely",),

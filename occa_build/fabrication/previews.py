@@ -6,6 +6,8 @@ in red (cut), engraving in blue (score), sheet colour as fill.
 
 from __future__ import annotations
 
+from html import escape
+
 import numpy as np
 
 from occa_build.fabrication.parts import Part
@@ -44,5 +46,36 @@ def part_svg(part: Part, pad: float = 5.0) -> bytes:
                      'stroke-width="0.3"/>')
     for pl in part.engraving:
         lines.append(f'<polyline points="{_points(pl)}" stroke="{ENGRAVE}" stroke-width="0.3"/>')
+    lines += ["</g>", "</svg>", ""]
+    return "\n".join(lines).encode()
+
+
+def _path(rings: list[np.ndarray]) -> str:
+    return "".join("M" + "L".join(f"{_num(a)} {_num(b)}" for a, b in r) + "Z" for r in rings)
+
+
+def sheet_thumbnail_svg(width: float, height: float, colour: str, parts: list[Part], label_mm: float = 32.0) -> bytes:
+    """A light SVG of one nested sheet for printed overviews: every outline in one path, each part
+    labelled with its id along its long side. Holes and engraving are left to the cut files."""
+    from shapely import Polygon
+
+    from occa_build.fabrication.nest_geometry import long_axis_angle
+
+    rings = [np.round(p.outline, 1) for p in parts]
+    lines = [
+        f'<svg xmlns="http://www.w3.org/2000/svg" width="{_num(width)}mm" height="{_num(height)}mm" '
+        f'viewBox="0 0 {_num(width)} {_num(height)}">',
+        f'<rect x="0" y="0" width="{_num(width)}" height="{_num(height)}" fill="#ffffff"/>',
+        f'<g transform="matrix(1 0 0 -1 0 {_num(height)})">',
+        f'<path fill="{FILL.get(colour, "#ccc")}" stroke="{CUT}" stroke-width="2" d="{_path(rings)}"/>',
+        "</g>",
+        f'<g font-family="DejaVu Sans, sans-serif" font-size="{_num(label_mm)}" text-anchor="middle" '
+        f'fill="{"#ffffff" if colour == "inner" else "#000000"}">',
+    ]
+    for p in parts:
+        x, y = Polygon(p.outline).representative_point().coords[0]
+        a = (long_axis_angle(p.outline) + 90.0) % 180.0 - 90.0
+        lines.append(f'<text transform="translate({_num(x)} {_num(height - y)}) rotate({_num(-a)})" '
+                     f'y="{_num(0.35 * label_mm)}">{escape(p.id)}</text>')
     lines += ["</g>", "</svg>", ""]
     return "\n".join(lines).encode()
