@@ -532,7 +532,7 @@ TASKS: tuple[Task, ...] = (
                 "material.density", "material.thickness"),
          deps=("subdivided", "relaxed", "fabrication"), libs=("numpy", "scipy", "networkx"),
          doc="pre-assembly groups, assembly order, hanging points"),
-    Task("guide", guide, version=5,
+    Task("guide", guide, version=6,
          reads=("project", "assembly.paper", "rivets.spares", "rivets.diameter", "material",
                 "outputs.guide_formats"),
          deps=("subdivided", "relaxed", "fabrication", "nesting", "assembly"),

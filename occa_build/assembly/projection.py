@@ -7,6 +7,7 @@ thousands of faces stays cheap to lay out and still looks like the painter's alg
 
 from __future__ import annotations
 
+import base64
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -196,8 +197,11 @@ def labels_svg(points: np.ndarray, texts: Sequence[str], size: float, view_: Vie
 
 
 def svg_document(fr: Frame, body: Sequence[str], label: str) -> Markup:
-    """A standalone ``<svg>`` element sized in mm on paper; ``label`` becomes its accessible name."""
-    return Markup(
-        f'<svg xmlns="http://www.w3.org/2000/svg" class="diagram" role="img" aria-label="{escape(label)}" '
-        f'width="{fr.width_mm:.1f}mm" height="{fr.height_mm:.1f}mm" '
-        f'viewBox="0 0 {fr.width:.0f} {fr.height:.0f}">' + "".join(body) + "</svg>")
+    """A standalone SVG sized in mm on paper, as an ``<img>`` with ``label`` as its alt text.
+
+    An image rather than inline SVG: WeasyPrint would otherwise run the HTML cascade over every path."""
+    svg = (f'<svg xmlns="http://www.w3.org/2000/svg" width="{fr.width_mm:.1f}mm" height="{fr.height_mm:.1f}mm" '
+           f'viewBox="0 0 {fr.width:.0f} {fr.height:.0f}">' + "".join(body) + "</svg>")
+    uri = "data:image/svg+xml;base64," + base64.b64encode(svg.encode("utf-8")).decode("ascii")
+    return Markup(f'<img class="diagram" alt="{escape(label)}" style="width: {fr.width_mm:.1f}mm; '
+                  f'height: {fr.height_mm:.1f}mm" src="{uri}">')
