@@ -9,6 +9,7 @@ from typing import Any
 
 from occa_build import __version__
 from occa_build.errors import UserError
+from occa_build.locations import CACHE_ENV, cache_dir
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -99,18 +100,30 @@ def _warn(text: str) -> None:
 
 
 def cmd_build(args: argparse.Namespace) -> int:
+    import time
+
+    from occa_build.engine import stamp
+
+    t0 = time.perf_counter()
+    jobs = _jobs(args)
+    cache = cache_dir(args.project, args.cache)
+    key = stamp.invocation(args.project, args.out, cache, args.allow_outside)
+    hit = stamp.up_to_date(cache, key, args.project)
+    if hit:
+        _say(args, f"built {hit['out']} ({hit['files']} files): 0 ran, {hit['tasks']} cached, "
+                   f"{time.perf_counter() - t0:.2f} s (up to date)")
+        return 0
     from occa_build import driver, tasks
     from occa_build.engine.store import Store
     from occa_build.load import load
 
-    jobs = _jobs(args)
     loaded = load(args.project, args.allow_outside)
     graph = tasks.graph()
-    store = Store(driver.cache_dir(loaded.path, args.cache), warn=_warn)
+    store = Store(cache, warn=_warn)
     out = args.out or driver.default_out(loaded)
     with _progress(args, graph) as on_event:
         built = driver.build_project(loaded, graph, store, out, jobs=jobs, on_event=on_event,
-                                     executor=args.executor, scheduler=args.scheduler)
+                                     executor=args.executor, scheduler=args.scheduler, stamp_key=key)
     ran = built.result.ran()
     _say(args, f"built {built.out} ({built.files} files): {len(ran)} ran, "
                f"{len(built.result.records) - len(ran)} cached, {built.seconds:.2f} s")
@@ -140,7 +153,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     jobs = _jobs(args)
     loaded = load(args.project, args.allow_outside)
     graph = tasks.graph()
-    store = Store(driver.cache_dir(loaded.path, args.cache), warn=_warn)
+    store = Store(cache_dir(loaded.path, args.cache), warn=_warn)
     out = args.out or Path("build") / f"{driver.safe_name(loaded.spec.project.name)}-sweep"
     with _progress(args, graph) as on_event:
         swept = driver.sweep_project(loaded, graph, store, out, jobs=jobs, on_event=on_event,
@@ -315,7 +328,7 @@ def cmd_explain(args: argparse.Namespace) -> int:
     from occa_build.load import load
 
     loaded = load(args.project, args.allow_outside)
-    store = Store(driver.cache_dir(loaded.path, args.cache), warn=_warn)
+    store = Store(cache_dir(loaded.path, args.cache), warn=_warn)
     for ex in explain(tasks.graph(), loaded.spec, store, driver.scope_of(loaded.path), loaded.folder):
         if ex.status == "cached":
             print(f"{ex.name}: cached")
@@ -336,10 +349,9 @@ def cmd_schema(args: argparse.Namespace) -> int:
 def cmd_cache(args: argparse.Namespace) -> int:
     import os
 
-    from occa_build import driver
     from occa_build.engine.store import Store
 
-    root = args.cache or Path(os.environ.get(driver.CACHE_ENV) or ".occa-cache")
+    root = args.cache or Path(os.environ.get(CACHE_ENV) or ".occa-cache")
     if not root.is_dir():
         raise UserError(f"{root}: no such cache folder")
     store = Store(root, warn=_warn)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import contextlib
-import os
 import re
 from collections.abc import Iterator
 import time
@@ -20,23 +19,12 @@ from occa_build.engine.store import Store
 from occa_build.errors import UserError
 from occa_build.load import Loaded
 
-CACHE_ENV = "OCCA_BUILD_CACHE"
-
 
 def safe_name(text: str, fallback: str = "project") -> str:
     """A file-name-safe form of a user string: no separators, no '..', no leading dot."""
     name = re.sub(r"[^A-Za-z0-9._-]+", "-", text).strip(".-")
     name = re.sub(r"\.{2,}", ".", name)[:64].strip(".-")
     return name or fallback
-
-
-def cache_dir(project: Path, flag: str | None) -> Path:
-    """``--cache`` beats ``$OCCA_BUILD_CACHE`` beats ``.occa-cache/`` beside the project file."""
-    if flag:
-        return Path(flag)
-    if os.environ.get(CACHE_ENV):
-        return Path(os.environ[CACHE_ENV])
-    return project.parent / ".occa-cache"
 
 
 def scope_of(project: Path) -> str:
@@ -107,7 +95,9 @@ def build_project(
     on_event: Event | None = None,
     executor: str = "local",
     scheduler: str | None = None,
+    stamp_key: str | None = None,
 ) -> Built:
+    """Build one project into ``out``; with ``stamp_key``, stamp it for the no-op check (engine.stamp)."""
     from occa_build.engine.outputs import write_tree
 
     t0 = time.perf_counter()
@@ -116,7 +106,27 @@ def build_project(
                        on_event=on_event, read=graph.order, inputs_root=loaded.folder)
         files = collect(store, graph, result, loaded)
     write_tree(out, files)
-    return Built(out, result, time.perf_counter() - t0, len(files))
+    built = Built(out, result, time.perf_counter() - t0, len(files))
+    if stamp_key:
+        _stamp(loaded, graph, store, built, files["report.json"], stamp_key)
+    return built
+
+
+def _stamp(loaded: Loaded, graph: Graph, store: Store, built: Built, report: bytes, key: str) -> None:
+    """Record the finished build so that an unchanged rebuild of it returns at once."""
+    import json
+
+    from occa_build.engine import stamp
+    from occa_build.engine.graph import input_paths
+
+    noop = json.loads(report)
+    for rec in noop["tasks"].values():
+        rec.update(status="cached", seconds=0.0)
+    inputs = sorted({loaded.folder / rel for t in graph.tasks.values() for _, rel in input_paths(t, loaded.spec)})
+    entries = [store.entry_files(r.key, r.output) for r in built.result.records.values()]
+    summary = {"out": str(built.out), "files": built.files, "tasks": len(built.result.records)}
+    stamp.record(store.root, key, loaded.path, inputs, built.out, [a for a, _ in entries], [b for _, b in entries],
+                 summary, pretty_json(noop))
 
 
 @dataclass(frozen=True)

@@ -66,6 +66,10 @@ class Store:
         h = _hex(key)
         return self.root / "ac" / h[:2] / f"{h}.json"
 
+    def entry_files(self, key: str, output: str) -> tuple[Path, Path]:
+        """The action entry of ``key`` and the blob of its ``output`` digest, as files."""
+        return self._action_path(key), self._blob_path(output)
+
     def _node_path(self, scope: str, task: str) -> Path:
         return self.root / "nodes" / scope / f"{task}.json"
 
