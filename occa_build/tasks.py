@@ -522,7 +522,7 @@ TASKS: tuple[Task, ...] = (
                 "tags"),
          deps=("subdivided", "relaxed", "splices"), libs=("numpy", "shapely", "trimesh"),
          doc="strips, layers, rivets, tags, unrolled parts with closure tabs and splices"),
-    Task("nesting", nesting, version=3, reads=("sheet", "cutter", "material"), deps=("fabrication",),
+    Task("nesting", nesting, version=4, reads=("sheet", "cutter", "material"), deps=("fabrication",),
          libs=("numpy", "shapely", "opencv-contrib-python-headless"), doc="true-shape nesting on sheets"),
     Task("cutfiles", cutfiles, version=2, reads=("cutter", "material", "outputs.cut_formats"),
          deps=("fabrication", "nesting"), libs=("numpy", "ezdxf", "opencv-contrib-python-headless", "shapely"),

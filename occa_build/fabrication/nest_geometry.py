@@ -143,3 +143,29 @@ def _fits(outline: np.ndarray, degrees: float, usable: tuple[float, float], u_ax
     p = transform(outline, degrees, (0.0, 0.0))
     ext = p.max(axis=0) - p.min(axis=0)
     return bool(ext[u_axis] <= usable[0] + 1e-9 and ext[1 - u_axis] <= usable[1] + 1e-9)
+
+
+def canonical_pose(outline: np.ndarray, tol: float = 0.004) -> tuple[bytes, float, np.ndarray] | None:
+    """A key shared by congruent outlines (rotation and translation, never mirroring) and the pose
+    that maps the canonical shape onto this one: angle (degrees) and vertex centroid.
+
+    The canonical shape lies along its principal axis, centred, with vertices rounded to ``tol``
+    and the cycle starting at the smallest vertex; of the two axis directions the smaller key
+    wins. Near-isotropic outlines (no stable axis) get None.
+    """
+    pts = np.asarray(outline, float)
+    centre = pts.mean(axis=0)
+    x = pts - centre
+    w, v = np.linalg.eigh(x.T @ x)
+    if w[1] - w[0] <= 1e-6 * max(w[1], 1e-300):
+        return None
+    axis = float(np.arctan2(v[1, 1], v[0, 1]))
+    best: tuple[bytes, float] | None = None
+    for a in (axis, axis + np.pi):
+        c, s = np.cos(a), np.sin(a)
+        q = np.round(x @ np.array([[c, -s], [s, c]]) / tol).astype(np.int64)
+        q = np.roll(q, -int(np.lexsort((q[:, 1], q[:, 0]))[0]), axis=0)
+        key = q.tobytes()
+        if best is None or key < best[0]:
+            best = (key, a)
+    return best[0], float(np.degrees(best[1])), centre

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Callable, Iterable, Literal, Sequence
 
 import numpy as np
 
 from occa_build.errors import UserError
-from occa_build.fabrication.nest_geometry import Profile, candidate_rotations, make_profile, transform
+from occa_build.fabrication.nest_geometry import (Profile, candidate_rotations, canonical_pose, make_profile,
+                                                  rotation_matrix, transform)
 from occa_build.fabrication.nest_skyline import SkylineSheet
 from occa_build.fabrication.parts import Part
 
@@ -136,7 +137,11 @@ def placed_parts(parts: Iterable[Part], result: NestResult) -> dict[int, list[Pa
 
 @dataclass
 class _Item:
-    """A part prepared for packing: its candidate rotation profiles."""
+    """A part prepared for packing: its candidate rotation profiles, shared by its congruence class.
+
+    ``cls`` is the item index of the class's first part, whose outline the profiles describe; this
+    part is that one turned by ``delta`` degrees about the centroids (``centre`` is its own).
+    """
 
     index: int
     part: Part
@@ -144,6 +149,25 @@ class _Item:
     length: float
     bend: float
     profiles: list[Profile]
+    cls: int = -1
+    delta: float = 0.0
+    centre: np.ndarray = field(default_factory=lambda: np.zeros(2))
+
+    def placement(self, rep: "_Item", sheet: int, rotation: float, offset: np.ndarray) -> Placement:
+        """Where this part goes when its class's first part would sit at ``rotation``, ``offset``."""
+        turn = (rotation - self.delta) % 360.0
+        at = rotation_matrix(rotation) @ rep.centre + offset - rotation_matrix(turn) @ self.centre
+        return Placement(self.part.id, sheet, float(turn), float(at[0]), float(at[1]))
+
+
+ANGLE_RES = 1e-4  # degrees: congruent parts in 'steps'/'locked' mode share a class only on the same grid
+
+
+def _residue(angle: float, period: float | None) -> int:
+    """Where a canonical angle falls on the rotation grid: parts share a class only on the same spot."""
+    if not period:
+        return 0
+    return int(round((angle % period) / ANGLE_RES)) % int(round(period / ANGLE_RES))
 
 
 def _prepare(parts: Sequence[Part], spec: SheetSpec, u_axis: int) -> tuple[list[_Item], list[Unplaced]]:
@@ -156,30 +180,54 @@ def _prepare(parts: Sequence[Part], spec: SheetSpec, u_axis: int) -> tuple[list[
     else:
         usable = (spec.height - 2 * spec.margin, spec.width - 2 * spec.margin)
     gap = spec.gap + SPACING_EPS
-    items, bad = [], []
+    period = {"steps": spec.rotation_step, "locked": 180.0}.get(spec.rotation)
+    items: list[_Item] = []
+    bad: list[Unplaced] = []
+    classes: dict[tuple[bytes, int], tuple[_Item | None, float]] = {}
     for i, part in enumerate(parts):
         outline = np.asarray(part.outline, float)
         poly = Polygon(outline)
         if len(outline) < 3 or not poly.is_valid or poly.area <= 0:
             bad.append(Unplaced(part.id, part.colour, "outline is not a simple counter-clockwise polygon"))
             continue
+        pose = canonical_pose(outline)
+        key = None if pose is None else (pose[0], _residue(pose[1], period))
+        rep, rep_angle = classes.get(key, (None, 0.0)) if key is not None else (None, 0.0)
+        if key is not None and key in classes and rep is None:
+            bad.append(_too_big(part, outline, usable))
+            continue
+        if rep is not None:
+            delta = (pose[1] - rep_angle) % 360.0
+            if period:
+                delta = (period * round(delta / period)) % 360.0
+            items.append(_Item(i, part, rep.area, rep.length, rep.bend, rep.profiles, rep.cls, delta,
+                               pose[2]))
+            continue
         dilated = get_coordinates(poly.buffer(gap, quad_segs=16).exterior)[:-1] if gap > 0 else outline
         rots = candidate_rotations(outline, spec.rotation, spec.rotation_step, u_axis, usable,
                                    fine=spec.rotation != "locked")
         if not rots:
-            ext = outline.max(axis=0) - outline.min(axis=0)
-            bad.append(Unplaced(part.id, part.colour,
-                                f"does not fit the usable {usable[1]:g} x {usable[0]:g} mm sheet area at any "
-                                f"allowed rotation (part spans about {max(ext):.0f} mm); split it or use "
-                                "larger sheets"))
+            bad.append(_too_big(part, outline, usable))
+            if key is not None:
+                classes[key] = (None, 0.0)
             continue
         profiles = [make_profile(outline, dilated, r, u_axis, spec.resolution, t) for r, t in rots]
         length = max(p.u_extent for p in profiles)
         along = [p for p in profiles if p.tier == 0] or profiles
         sagitta = min(p.v_extent for p in along) - poly.area / max(length, 1e-9)
-        items.append(_Item(i, part, float(poly.area), length, float(8 * sagitta / max(length, 1e-9) ** 2),
-                           profiles))
+        item = _Item(i, part, float(poly.area), length, float(8 * sagitta / max(length, 1e-9) ** 2), profiles,
+                     len(items), 0.0, outline.mean(axis=0))
+        items.append(item)
+        if key is not None:
+            classes[key] = (item, pose[1])
     return items, bad
+
+
+def _too_big(part: Part, outline: np.ndarray, usable: tuple[float, float]) -> Unplaced:
+    ext = outline.max(axis=0) - outline.min(axis=0)
+    return Unplaced(part.id, part.colour,
+                    f"does not fit the usable {usable[1]:g} x {usable[0]:g} mm sheet area at any allowed rotation "
+                    f"(part spans about {max(ext):.0f} mm); split it or use larger sheets")
 
 
 def _pack(items: list[_Item], order: Sequence[int], spec: SheetSpec, u_axis: int,
@@ -195,17 +243,20 @@ def _pack(items: list[_Item], order: Sequence[int], spec: SheetSpec, u_axis: int
     while remaining:
         sheet = SkylineSheet(columns, spec.resolution, spec.margin - gap, spec.margin - gap,
                              depth - spec.margin, u_axis, spec.margin, length - spec.margin, gap, gap_weight)
-        dead: set[int] = set()
+        dead: set[int] = set()  # congruence classes that no longer fit this sheet
         while remaining:
             found = []
+            seen: set[int] = set()
             for pos, i in enumerate(remaining):
-                if i in dead:
+                c = items[i].cls
+                if c in dead or c in seen:
                     continue
                 spot = sheet.best(items[i].profiles)
                 evaluations += len(items[i].profiles)
                 if spot is None:
-                    dead.add(i)
+                    dead.add(c)
                 else:
+                    seen.add(c)
                     found.append((spot.score, pos, i, spot))
                     if len(found) >= window:
                         break
@@ -318,8 +369,8 @@ def nest(parts: Iterable[Part], spec: SheetSpec = SheetSpec(), progress: Progres
         unplaced += bad
         for sheets, items in packs:
             for sheet in sheets:
-                pls = tuple(Placement(items[i].part.id, len(layouts), float(prof.rotation % 360.0),
-                                      float(off[0]), float(off[1])) for i, prof, off in sheet.items)
+                pls = tuple(items[i].placement(items[items[i].cls], len(layouts), float(prof.rotation % 360.0), off)
+                            for i, prof, off in sheet.items)
                 area = sum(items[i].area for i, _, _ in sheet.items)
                 layouts.append(SheetLayout(len(layouts), colour, spec.width, spec.height, pls, area))
     if progress:

@@ -124,3 +124,57 @@ def test_bad_settings_are_user_errors():
     dup = small_set(n=2)
     with pytest.raises(UserError, match="more than once"):
         nest([dup[0], dup[0]], SheetSpec())
+
+
+
+TURNS = [0.0, 60.0, 17.0, 180.0, 33.3, 290.5]
+
+
+def _copies(parts, k: int, mirror: bool = False, scale: float = 0.0):
+    """k copies of every part, copy c turned by TURNS[c] and moved (optionally mirrored, or scaled
+    by 1 + c * scale so that they are no longer congruent)."""
+    from dataclasses import replace
+
+    from occa_build.fabrication.nest_geometry import transform
+
+    out = []
+    for c in range(k):
+        for n, p in enumerate(parts):
+            outline = transform(p.outline * (1.0 + c * scale), TURNS[c % len(TURNS)], (37.0 * c, -11.0 * n))
+            if mirror and c % 2:
+                outline = outline[::-1] * [-1.0, 1.0]
+            out.append(replace(p, id=f"{p.id}~{c}", outline=outline, holes=np.zeros((0, 2)),
+                               hole_diameter=np.zeros(0), hole_rivets=np.zeros(0, np.int64), engraving=()))
+    return out
+
+
+def test_congruent_copies_share_their_search_and_nest_validly():
+    base = small_set(seed=3, n=12)
+    spec = SheetSpec(spacing=5.0)
+    parts = _copies(base, 24)
+    many = nest(parts, spec, max_evaluations=1)  # one greedy pass per colour
+    check_layout(parts, many, spec)
+    assert not many.unplaced
+    half = nest(_copies(base, 12), spec, max_evaluations=1)
+    assert many.evaluations < 2.5 * half.evaluations  # about linear in the copies
+    # the same copies made 0.01 % larger each are no longer congruent and are all searched
+    assert nest(_copies(base, 24, scale=1e-4), spec, max_evaluations=1).evaluations > 1.3 * many.evaluations
+
+
+@pytest.mark.parametrize("rotation,step", [("steps", 30.0), ("locked", 15.0)])
+def test_copies_keep_the_rotation_grid(rotation, step):
+    parts = _copies(small_set(seed=7, n=8), 4)
+    spec = SheetSpec(rotation=rotation, rotation_step=step, spacing=4.0)
+    result = nest(parts, spec, max_evaluations=4000)
+    check_layout(parts, result, spec)
+    grid = step if rotation == "steps" else 180.0
+    # copies turned by 60 and 180 degrees share the base part's search, the one turned by 17 does
+    # not; every part still turns by whole steps from its own frame
+    turns = np.array([pl.rotation for pl in result.placements]) / grid
+    assert np.abs(turns - np.round(turns)).max() < 1e-6
+
+
+def test_mirror_images_are_not_congruent():
+    parts = _copies(small_set(seed=11, n=10), 4, mirror=True)
+    spec = SheetSpec(spacing=5.0)
+    check_layout(parts, nest(parts, spec, max_evaluations=3000), spec)
