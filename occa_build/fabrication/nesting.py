@@ -200,7 +200,7 @@ def _prepare(parts: Sequence[Part], spec: SheetSpec, u_axis: int) -> tuple[list[
             delta = (pose[1] - rep_angle) % 360.0
             if period:
                 delta = (period * round(delta / period)) % 360.0
-            items.append(_Item(i, part, rep.area, rep.length, rep.bend, rep.profiles, rep.cls, delta,
+            items.append(_Item(i, part, float(poly.area), rep.length, rep.bend, rep.profiles, rep.cls, delta,
                                pose[2]))
             continue
         dilated = get_coordinates(poly.buffer(gap, quad_segs=16).exterior)[:-1] if gap > 0 else outline
