@@ -127,8 +127,9 @@ def main() -> int:
            "Seconds and peak traced memory per stage; the exponent is the slope of log seconds over log "
            "quads (1 = linear; n log n fits about 1.1 over this range). The copies are separate structures, "
            "so the assembly stages (one connected structure) are timed in the Occa build only. Nesting runs "
-           "to its evaluation budget, set here to 5 s per copy, so its time grows as budget times the cost "
-           "of one evaluation (about n^2 in total), not from the search itself.", "",
+           "to its evaluation budget, set here to 5 s per copy. The copies' parts are congruent to the "
+           "first copy's, and congruent parts share one search, so nesting grows with the copies; a set "
+           "of all-different parts still costs parts x sheets per greedy pass.", "",
            table(head, body), ""]
     if not args.quick:
         for script in ("bench_relax.py", "bench_nesting.py"):
