@@ -89,7 +89,8 @@ def _write(path: Path, data: dict[str, Any]) -> None:
         tmp.write_text(json.dumps(data, sort_keys=True))
         os.replace(tmp, path)
     except OSError:
-        tmp.unlink(missing_ok=True)
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
 
 
 def record(cache: Path, key: str, project: Path, inputs: list[Path], out: Path, actions: list[Path],
@@ -130,18 +131,21 @@ def up_to_date(cache: Path, key: str, project: Path) -> dict[str, Any] | None:
         return None
     report = out / "report.json"
     noop = data["noop_report"].encode()
-    if report.read_bytes() != noop:
-        tmp = out / f".report.json.{os.getpid()}.tmp"
-        try:
+    tmp = out / f".report.json.{os.getpid()}.tmp"
+    try:
+        stale = report.read_bytes() != noop
+        if stale:
             tmp.write_bytes(noop)
             os.replace(tmp, report)
-        except OSError:
+    except OSError:
+        with contextlib.suppress(OSError):
             tmp.unlink(missing_ok=True)
-            return None
+        return None
+    if stale:
         data["tree"]["report.json"] = _stat(report)
         _write(_path(cache, key), data)
     for p, st in data["cache"].items():
-        if st[1] is None:
+        if st[1] is None:  # an action entry: mark it used now, as a cache hit does (gc keeps it)
             with contextlib.suppress(OSError):
                 os.utime(p)
     return data["summary"]
