@@ -192,11 +192,11 @@ def _prepare(parts: Sequence[Part], spec: SheetSpec, u_axis: int) -> tuple[list[
             continue
         pose = canonical_pose(outline)
         key = None if pose is None else (pose[0], _residue(pose[1], period))
-        rep, rep_angle = classes.get(key, (None, 0.0)) if key is not None else (None, 0.0)
-        if key is not None and key in classes and rep is None:
-            bad.append(_too_big(part, outline, usable))
-            continue
-        if rep is not None:
+        if key in classes:
+            rep, rep_angle = classes[key]
+            if rep is None:
+                bad.append(_too_big(part, outline, usable))
+                continue
             delta = (pose[1] - rep_angle) % 360.0
             if period:
                 delta = (period * round(delta / period)) % 360.0
