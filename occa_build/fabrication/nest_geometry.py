@@ -138,6 +138,21 @@ def candidate_rotations(outline: np.ndarray, mode: str, step: float, u_axis: int
     return [(float(a), 1) for a in sweep if _fits(outline, a, usable, u_axis)][:4]
 
 
+RASTER_TURNS = 16  # rotations per part in the raster pass when rotation is free
+
+
+def raster_rotations(outline: np.ndarray, mode: str, step: float, u_axis: int) -> list[float]:
+    """Rotations for the raster pass: 16 even turns from the long-axis-along-u pose when free, the
+    allowed angles nearest to those turns on a step grid, 0 and 180 when locked."""
+    natural = ((90.0 if u_axis == 1 else 0.0) - long_axis_angle(outline)) % 360.0
+    turns = (natural + np.arange(RASTER_TURNS) * 360.0 / RASTER_TURNS) % 360.0
+    if mode == "locked":
+        return [0.0, 180.0]
+    if mode == "steps":
+        turns = (np.round(turns / step) * step) % 360.0
+    return sorted({round(float(a), 6) % 360.0 for a in turns})
+
+
 def _fits(outline: np.ndarray, degrees: float, usable: tuple[float, float], u_axis: int) -> bool:
     """Whether the rotated outline's box fits the usable u/v lengths."""
     p = transform(outline, degrees, (0.0, 0.0))

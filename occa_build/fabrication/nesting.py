@@ -9,14 +9,25 @@ import numpy as np
 
 from occa_build.errors import UserError
 from occa_build.fabrication.nest_geometry import (Profile, candidate_rotations, canonical_pose, make_profile,
-                                                  rotation_matrix, transform)
+                                                  raster_rotations, rotation_matrix, transform)
+from occa_build.fabrication.nest_raster import RasterGrid, RasterShape, first_fit
 from occa_build.fabrication.nest_skyline import SkylineSheet
 from occa_build.fabrication.parts import Part
 
 RotationMode = Literal["free", "steps", "locked"]
 Progress = Callable[[float, str], None]
+Slot = tuple[int, float, np.ndarray]  # item index, class rotation (degrees), class translation
 EVALUATIONS_PER_SECOND = 10000
 SPACING_EPS = 0.02
+RASTER_SHARE = 1.0  # of a colour's budget the raster pass's estimated cost may take for it to run
+RASTER_WEIGHT = 1.5  # budget evaluations per raster mask tried (a coarse FFT correlation over the sheet)
+RASTER_PREP = 60  # budget evaluations per congruence class prepared for the raster pass
+RASTER_CELLS = 64000  # raster cells per sheet (5 mm on a 1000 x 1600 mm sheet)
+
+
+def raster_cell(spec: "SheetSpec") -> float:
+    """Raster cell size, mm: about RASTER_CELLS cells per sheet, never finer than the skyline's columns."""
+    return max(spec.resolution, float(np.sqrt(spec.width * spec.height / RASTER_CELLS)))
 
 
 class NestingError(UserError):
@@ -274,12 +285,6 @@ def _pack(items: list[_Item], order: Sequence[int], spec: SheetSpec, u_axis: int
 STALL_LIMIT = 200  # local-search moves without one sheet fewer before giving up (deterministic)
 
 
-def _cost(sheets: list[SkylineSheet], items: list[_Item]) -> tuple[int, float]:
-    """Fewer sheets first, then fuller early sheets (emptier last sheet)."""
-    fills = np.array([sum(items[i].area for i, _, _ in s.items) for s in sheets])
-    return len(sheets), -float(np.sum(fills ** 2)) / max(1.0, float(np.sum(fills)) ** 2)
-
-
 def _orders(items: list[_Item]) -> list[list[int]]:
     """Deterministic starting orders: longest first, largest first, flattest first (curvature bands)."""
     idx = list(range(len(items)))
@@ -291,15 +296,82 @@ def _orders(items: list[_Item]) -> list[list[int]]:
     return [by_len, by_bend, by_area]
 
 
+def _raster(items: list[_Item], spec: SheetSpec, u_axis: int, budget: int) -> tuple[list[list[Slot]], int] | None:
+    """One raster first-fit pass, largest parts first, if its estimated cost fits ``RASTER_SHARE`` of the
+    budget: (sheets, evaluations spent), or None when skipped, over budget or (never expected) when
+    the exact check finds its layout too tight."""
+    gap = spec.gap + SPACING_EPS
+    grid = RasterGrid.make(spec.width, spec.height, spec.margin, gap, raster_cell(spec), u_axis)
+    reps = sorted({it.cls for it in items})
+    turns = {c: raster_rotations(items[c].part.outline, spec.rotation, spec.rotation_step, u_axis) for c in reps}
+    usable = (spec.width - 2 * spec.margin) * (spec.height - 2 * spec.margin)
+    sheets_low = np.ceil(sum(it.area for it in items) / usable)
+    prep = len(reps) * RASTER_PREP
+    estimate = prep + RASTER_WEIGHT * sheets_low * sum(len(t) for t in turns.values())
+    if len(items) < 2 or estimate > RASTER_SHARE * budget:
+        return None
+    shapes = {c: RasterShape.make(items[c].part.outline, turns[c], grid, gap) for c in reps}
+    if any(not shapes[c].rotations for c in reps):
+        return None  # a part that fits only at a rotation the raster pass does not try
+    order = sorted(range(len(items)), key=lambda i: (-round(items[i].area, 1), items[i].part.id))
+    run = first_fit(order, shapes, [it.cls for it in items], lambda i, r, off: outline_of(items, i, r, off), grid,
+                    int((budget - prep) / RASTER_WEIGHT))
+    if run is None:
+        return None
+    sheets, tried = run
+    slots = [[(i, r, off) for i, r, off in sh.items] for sh in sheets]
+    return (slots, prep + int(tried * RASTER_WEIGHT)) if _spaced(items, slots, spec) else None
+
+
+def _spaced(items: list[_Item], sheets: list[list[Slot]], spec: SheetSpec) -> bool:
+    """Exact check of a layout: parts inside the margins and at least the spacing apart."""
+    from shapely import Polygon, STRtree
+
+    lo = np.array([spec.margin, spec.margin]) - 1e-6
+    hi = np.array([spec.width, spec.height]) - spec.margin + 1e-6
+    for slots in sheets:
+        polys = []
+        for i, r, off in slots:
+            pts = outline_of(items, i, r, off)
+            if (pts.min(axis=0) < lo).any() or (pts.max(axis=0) > hi).any():
+                return False
+            polys.append(Polygon(pts))
+        a, b = STRtree(polys).query(polys, predicate="dwithin", distance=spec.gap - 1e-6)
+        if np.any(a != b):
+            return False
+    return True
+
+
+def outline_of(items: list[_Item], i: int, rotation: float, offset: np.ndarray) -> np.ndarray:
+    """Part i's outline in sheet coordinates when its class's first part sits at ``rotation``, ``offset``."""
+    return items[i].placement(items[items[i].cls], 0, rotation, offset).apply(items[i].part.outline)
+
+
+def _slots(sheets: list[SkylineSheet]) -> list[list[Slot]]:
+    return [[(i, float(prof.rotation), off) for i, prof, off in s.items] for s in sheets]
+
+
+def _cost(sheets: list[list[Slot]], items: list[_Item]) -> tuple[int, float]:
+    """Fewer sheets first, then fuller early sheets (emptier last sheet)."""
+    fills = np.array([sum(items[i].area for i, _, _ in s) for s in sheets])
+    return len(sheets), -float(np.sum(fills ** 2)) / max(1.0, float(np.sum(fills)) ** 2)
+
+
 def _nest_colour(parts: Sequence[Part], spec: SheetSpec, budget: int, progress: Progress | None,
-                 label: str) -> tuple[list[tuple[list[SkylineSheet], list[_Item]]], list[Unplaced], int]:
-    """Best packing of one colour within an evaluation budget."""
+                 label: str) -> tuple[list[list[Slot]], list[_Item], list[Unplaced], int]:
+    """Best packing of one colour within an evaluation budget: a raster first-fit pass when the budget
+    affords it, then skyline passes and a local search with the rest; the cheaper layout wins."""
     u_axis = 1 if spec.height >= spec.width else 0
     items, bad = _prepare(parts, spec, u_axis)
     if not items:
-        return [], bad, 0
+        return [], items, bad, 0
     rng = np.random.default_rng(20230)
     spent = 0
+    raster = _raster(items, spec, u_axis, budget)
+    if raster is not None:
+        spent += raster[1]
+        if progress:
+            progress(min(1.0, spent / budget), f"{label}: {len(raster[0])} sheets")
     best = None
     candidates = [(o, w) for w in (2.0, 4.0, 1.0) for o in _orders(items)]
     tried = 0
@@ -307,7 +379,7 @@ def _nest_colour(parts: Sequence[Part], spec: SheetSpec, budget: int, progress: 
         sheets, ev = _pack(items, order, spec, u_axis, weight)
         spent += ev
         tried += 1
-        cost = _cost(sheets, items)
+        cost = _cost(_slots(sheets), items)
         if best is None or cost < best[0]:
             best = (cost, sheets, order, weight)
         if progress:
@@ -316,6 +388,8 @@ def _nest_colour(parts: Sequence[Part], spec: SheetSpec, budget: int, progress: 
             break
     usable = (spec.width - 2 * spec.margin) * (spec.height - 2 * spec.margin)
     lower = int(np.ceil(sum(it.area for it in items) / usable - 1e-9))
+    if raster is not None:
+        lower = max(lower, len(raster[0]) - 1)
     stall = 0
     while spent < budget and len(items) > 1 and len(best[1]) > lower and stall < STALL_LIMIT:
         cost0, sheets0, order0, weight = best
@@ -328,13 +402,26 @@ def _nest_colour(parts: Sequence[Part], spec: SheetSpec, budget: int, progress: 
         order.insert(min(b, a), item)
         sheets, ev = _pack(items, order, spec, u_axis, weight)
         spent += ev
-        cost = _cost(sheets, items)
+        cost = _cost(_slots(sheets), items)
         stall = 0 if cost[0] < cost0[0] else stall + 1
         if cost < cost0:
             best = (cost, sheets, order, weight)
         if progress:
             progress(min(1.0, spent / budget), f"{label}: {len(best[1])} sheets")
-    return [(best[1], items)], bad, spent
+    slots = _slots(best[1])
+    if raster is not None and _cost(raster[0], items) < _cost(slots, items):
+        slots = raster[0]
+    return slots, items, bad, spent
+
+
+def sheet_layouts(sheets: list[list[Slot]], items: list[_Item], colour: str, spec: SheetSpec,
+                  first: int = 0) -> list[SheetLayout]:
+    """Each part's own placement from its class's slots, sheet by sheet, numbered from ``first``."""
+    out = []
+    for n, slots in enumerate(sheets, start=first):
+        pls = tuple(items[i].placement(items[items[i].cls], n, rotation % 360.0, off) for i, rotation, off in slots)
+        out.append(SheetLayout(n, colour, spec.width, spec.height, pls, sum(items[i].area for i, _, _ in slots)))
+    return out
 
 
 def nest(parts: Iterable[Part], spec: SheetSpec = SheetSpec(), progress: Progress | None = None,
@@ -364,15 +451,10 @@ def nest(parts: Iterable[Part], spec: SheetSpec = SheetSpec(), progress: Progres
             if progress:
                 progress(min(1.0, (_d + f * share[_c]) / max(1, budget)), msg)
 
-        packs, bad, ev = _nest_colour(group, spec, share[colour], report if progress else None, colour)
+        sheets, items, bad, ev = _nest_colour(group, spec, share[colour], report if progress else None, colour)
         spent += ev
         unplaced += bad
-        for sheets, items in packs:
-            for sheet in sheets:
-                pls = tuple(items[i].placement(items[items[i].cls], len(layouts), float(prof.rotation % 360.0), off)
-                            for i, prof, off in sheet.items)
-                area = sum(items[i].area for i, _, _ in sheet.items)
-                layouts.append(SheetLayout(len(layouts), colour, spec.width, spec.height, pls, area))
+        layouts += sheet_layouts(sheets, items, colour, spec, len(layouts))
     if progress:
         progress(1.0, f"{len(layouts)} sheets")
     return NestResult(tuple(layouts), tuple(unplaced), spent)

@@ -102,3 +102,18 @@ def small_set(seed: int = 2, n: int = 12) -> list[Part]:
                                 rng.uniform(250, 900), rng.uniform(40, 100), radius, rng.uniform(-0.2, 0.2),
                                 strip=i, angle=rng.uniform(0, 360), offset=tuple(rng.uniform(-500, 500, 2))))
     return parts
+
+
+def bent_strips(n: int = 16, colour: str = "outer") -> list[Part]:
+    """Uneven V-shaped strips (two straight arms meeting at a mitred bend), like Occa's junction parts."""
+    from shapely import LineString
+
+    parts = []
+    for i in range(n):
+        arms = [(-500 - 20 * (i % 4), 500), (0, 0), (600, 450 + 15 * (i % 3))]
+        poly = LineString(arms).buffer((140 + 5 * (i % 2)) / 2, cap_style="flat", join_style="mitre")
+        pts = np.asarray(poly.exterior.coords)[:-1]
+        if not poly.exterior.is_ccw:
+            pts = pts[::-1]
+        parts.append(Part(f"V-{i:02d}", colour, pts, np.zeros((0, 2)), np.zeros(0), np.zeros(0, int), ()))
+    return parts

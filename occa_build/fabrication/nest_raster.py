@@ -1,0 +1,246 @@
+"""Raster first-fit nesting: each part goes to the free spot of an occupancy grid that reaches least
+far across the sheet (then least far along it).
+
+Collisions are found for every position at once by FFT correlation of a part's mask with the
+sheet's occupancy. Both rasters are conservative (every cell a shape touches is marked), so a
+position with no shared cell keeps the true spacing; the caller still checks the exact geometry.
+Unlike the skyline, a part can drop into any pocket, including the inside of a bent strip.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import cv2
+import numpy as np
+import scipy.fft as sf
+
+from occa_build.fabrication.nest_geometry import transform
+
+QUAD_SEGS = 8
+_SAG = 1.0 / np.cos(np.pi / (4 * QUAD_SEGS))  # shapely's buffer is inscribed; this circumscribes it
+_SUBPIXEL = 4  # cv2.fillPoly fixed-point bits
+
+
+@dataclass(frozen=True)
+class RasterGrid:
+    """The usable sheet area as cells of size ``cell`` (mm), padded by ``pad`` on every side."""
+
+    usable: tuple[float, float]
+    origin: tuple[float, float]
+    cell: float
+    pad: float
+    shape: tuple[int, int]
+    u_axis: int
+
+    @classmethod
+    def make(cls, width: float, height: float, margin: float, gap: float, cell: float, u_axis: int) -> "RasterGrid":
+        pad = gap + 2 * cell
+        usable = (width - 2 * margin, height - 2 * margin)
+        ny = sf.next_fast_len(int(np.ceil((usable[1] + 2 * pad) / cell)) + 1, real=True)
+        nx = sf.next_fast_len(int(np.ceil((usable[0] + 2 * pad) / cell)) + 1, real=True)
+        return cls(usable, (margin - pad, margin - pad), cell, pad, (ny, nx), u_axis)
+
+    @property
+    def touch(self) -> float:
+        """Dilation after which a shape's raster marks every cell the shape touches (plus rounding)."""
+        return self.cell * (np.sqrt(0.5) + 0.125)
+
+    def paint(self, ring: np.ndarray, out: np.ndarray, origin: np.ndarray) -> None:
+        """Mark the cells whose centres lie inside a closed ring (coordinates relative to ``origin``)."""
+        pts = np.round(((ring - origin) / self.cell - 0.5) * (1 << _SUBPIXEL)).astype(np.int32)
+        cv2.fillPoly(out, [pts], 1, lineType=cv2.LINE_8, shift=_SUBPIXEL)
+
+
+def depth(cells: np.ndarray) -> float:
+    """Largest exact Euclidean distance (in cells) from a marked cell to an unmarked one or the edge.
+    A mask fits inside a free region only if its depth is no greater than the region's."""
+    padded = np.pad(cells.astype(np.uint8), 1)
+    return float(cv2.distanceTransform(padded, cv2.DIST_L2, cv2.DIST_MASK_PRECISE).max())
+
+
+def _ring(outline: np.ndarray, distance: float) -> np.ndarray:
+    from shapely import Polygon, get_coordinates
+
+    return get_coordinates(Polygon(outline).buffer(distance * _SAG, quad_segs=QUAD_SEGS).exterior)[:-1]
+
+
+def _pool_occupied(occupied: np.ndarray, f: int, shape: tuple[int, int]) -> np.ndarray:
+    """Coarse occupancy: a coarse cell is occupied only if all its fine cells are (an optimistic view)."""
+    out = np.zeros((shape[0] * f, shape[1] * f), np.uint8)
+    out[:occupied.shape[0], :occupied.shape[1]] = occupied
+    return out.reshape(shape[0], f, shape[1], f).min(axis=(1, 3))
+
+
+def _pool_mask(mask: np.ndarray, f: int) -> np.ndarray:
+    """Coarse mask: the coarse cells that the fine mask covers wholly at every sub-cell shift, i.e.
+    the fine mask eroded by a (2f - 1) square, sampled every f cells."""
+    mh, mw = mask.shape
+    ch, cw = -(-(mh + f) // f), -(-(mw + f) // f)
+    padded = np.zeros((ch * f, cw * f), np.uint8)
+    padded[:mh, :mw] = mask
+    eroded = cv2.erode(padded, np.ones((2 * f - 1, 2 * f - 1), np.uint8), borderType=cv2.BORDER_CONSTANT,
+                       borderValue=0)
+    return eroded[::f, ::f]
+
+
+@dataclass(frozen=True)
+class RasterShape:
+    """One part's allowed rotations as cropped masks (fine and coarse), with the rotated outline's low
+    corner and extent, and the masks' cell counts and depths for quick rejection."""
+
+    rotations: tuple[float, ...]
+    lows: np.ndarray
+    exts: np.ndarray
+    cells: np.ndarray
+    depths: np.ndarray
+    masks: tuple[np.ndarray, ...]
+    coarse: tuple[np.ndarray, ...]
+
+    @classmethod
+    def make(cls, outline: np.ndarray, rotations: Sequence[float], grid: RasterGrid, gap: float) -> "RasterShape":
+        keep, lows, exts, masks = [], [], [], []
+        for a in rotations:
+            q = transform(outline, a, (0.0, 0.0))
+            lo = q.min(axis=0)
+            ext = q.max(axis=0) - lo
+            if ext[0] > grid.usable[0] + 1e-9 or ext[1] > grid.usable[1] + 1e-9:
+                continue
+            span = np.ceil((ext + 2 * grid.pad) / grid.cell).astype(int) + 1
+            m = np.zeros((span[1], span[0]), np.uint8)
+            grid.paint(_ring(q - lo, gap + grid.touch), m, np.array([-grid.pad, -grid.pad]))
+            keep.append(float(a))
+            lows.append(lo)
+            exts.append(ext)
+            masks.append(m)
+        return cls(tuple(keep), np.asarray(lows).reshape(-1, 2), np.asarray(exts).reshape(-1, 2),
+                   np.array([int(m.sum()) for m in masks], int), np.array([depth(m) for m in masks]),
+                   tuple(masks), tuple(_pool_mask(m, COARSE) for m in masks))
+
+
+COARSE = 4  # fine cells per coarse cell side in the quick rejection pass
+FFT_WORKERS = 1
+
+
+class RasterSheet:
+    """One sheet's occupancy and the parts committed to it."""
+
+    def __init__(self, grid: RasterGrid) -> None:
+        self.grid = grid
+        self.occupied = np.zeros(grid.shape, np.uint8)
+        self.coarse_shape = tuple(sf.next_fast_len(n // COARSE + 3, real=True) for n in grid.shape)
+        self.items: list[tuple[int, float, np.ndarray]] = []
+        self._spectra: tuple[np.ndarray, np.ndarray] | None = None
+        self._room: tuple[int, float] | None = None
+
+    def room(self) -> tuple[int, float]:
+        """Cell count of the largest connected free region and the free space's depth: no mask with
+        more cells or more depth can fit."""
+        if self._room is None:
+            free = 1 - self.occupied
+            n, _, stats, _ = cv2.connectedComponentsWithStats(free, connectivity=4)
+            self._room = (int(stats[1:, cv2.CC_STAT_AREA].max()) if n > 1 else 0, depth(free))
+        return self._room
+
+    def fitting(self, shape: RasterShape) -> np.ndarray:
+        """Indices of the shape's rotations that pass the cheap size tests."""
+        cells, deep = self.room()
+        return np.nonzero((shape.cells <= cells) & (shape.depths <= deep + 1e-6))[0]
+
+    def _free(self, masks: Sequence[np.ndarray], spectrum: np.ndarray, size: tuple[int, int],
+              limits: Sequence[np.ndarray]) -> list[np.ndarray]:
+        """For each mask, which offsets (rows, columns up to its limit) share no cell with the occupancy."""
+        stack = np.zeros((len(masks), *size), np.float32)
+        for n, m in enumerate(masks):
+            stack[n, :m.shape[0], :m.shape[1]] = m
+        hits = sf.irfft2(spectrum[None] * np.conj(sf.rfft2(stack, axes=(1, 2), workers=FFT_WORKERS)), s=size,
+                         axes=(1, 2), workers=FFT_WORKERS)
+        return [hits[n, :hi[1] + 1, :hi[0] + 1] < 0.5 for n, hi in enumerate(limits)]
+
+    def best(self, shape: RasterShape) -> tuple[tuple[float, float], int, np.ndarray] | None:
+        """Lowest score (far edge across the fill direction, then position along it) over the shape's
+        rotations: (score, rotation index, translation of the rotated part), or None if nothing fits.
+        Rotations are first tested on the optimistic coarse grid, which can only rule positions out."""
+        grid = self.grid
+        sel = self.fitting(shape)
+        if not len(sel):
+            return None
+        if self._spectra is None:
+            occ = self.occupied.astype(np.float32)
+            coarse = _pool_occupied(self.occupied, COARSE, self.coarse_shape).astype(np.float32)
+            self._spectra = (sf.rfft2(occ, workers=FFT_WORKERS), sf.rfft2(coarse, workers=FFT_WORKERS))
+        limits = {int(k): np.floor((np.asarray(grid.usable) - shape.exts[k]) / grid.cell + 1e-9).astype(int)
+                  for k in sel}
+        rough = self._free([shape.coarse[k] for k in sel], self._spectra[1], self.coarse_shape,
+                           [limits[int(k)] // COARSE for k in sel])
+        sel = [int(k) for k, ok in zip(sel, rough) if ok.any()]
+        if not sel:
+            return None
+        fine = self._free([shape.masks[k] for k in sel], self._spectra[0], grid.shape, [limits[k] for k in sel])
+        u, v = grid.u_axis, 1 - grid.u_axis
+        best = None
+        for k, free in zip(sel, fine):
+            if not free.any():
+                continue
+            ext = shape.exts[k]
+            jj, ii = np.nonzero(free)
+            pos = np.stack([ii, jj], axis=1) * grid.cell
+            far = pos[:, v] + ext[v]
+            along = pos[:, u]
+            i = int(np.lexsort((along, far))[0])
+            score = (round(float(far[i]), 6), round(float(along[i]), 6))
+            if best is None or score < best[0]:
+                at = np.asarray(grid.origin) + grid.pad + pos[i] - shape.lows[k]
+                best = (score, k, at)
+        return best
+
+    def place(self, index: int, rotation: float, outline: np.ndarray, offset: np.ndarray) -> None:
+        """Commit a part (its outline in sheet coordinates) to the occupancy."""
+        self.grid.paint(_ring(outline, self.grid.touch), self.occupied, np.asarray(self.grid.origin))
+        self._spectra = None
+        self._room = None
+        self.items.append((index, rotation, offset))
+
+
+def first_fit(order: Sequence[int], shapes: dict[int, RasterShape], classes: Sequence[int],
+              outline_at: Callable[[int, float, np.ndarray], np.ndarray], grid: RasterGrid,
+              cap: int | None = None) -> tuple[list[RasterSheet], int] | None:
+    """Fill sheets one by one, each step placing the first part in ``order`` that fits anywhere.
+
+    Part i uses its class's shape ``shapes[classes[i]]``; ``outline_at(i, rotation, offset)`` is the
+    outline that a class placement gives part i, in sheet coordinates. Returns None once more than
+    ``cap`` rotation masks were tried, so a bounded run stays deterministic.
+    """
+    sheets: list[RasterSheet] = []
+    tried = 0
+    remaining = list(order)
+    while remaining:
+        sheet = RasterSheet(grid)
+        dead: set[int] = set()
+        while True:
+            found = None
+            for pos, i in enumerate(remaining):
+                c = classes[i]
+                if c in dead:
+                    continue
+                shape = shapes[c]
+                tried += len(sheet.fitting(shape))
+                if cap is not None and tried > cap:
+                    return None
+                spot = sheet.best(shape)
+                if spot is None:
+                    dead.add(c)
+                    continue
+                found = (pos, i, spot)
+                break
+            if found is None:
+                break
+            pos, i, (_, k, at) = found
+            rotation = shapes[classes[i]].rotations[k]
+            sheet.place(i, rotation, outline_at(i, rotation, at), at)
+            del remaining[pos]
+        if not sheet.items:
+            raise AssertionError(f"part {remaining[0]} fits no empty sheet")
+        sheets.append(sheet)
+    return sheets, tried

@@ -1,0 +1,110 @@
+"""Raster first-fit pass: exact spacing kept, rotation rules kept, and its quick rejection sound."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.signal
+
+from occa_build.fabrication import nest_raster, nesting
+from occa_build.fabrication.nesting import NestResult, SheetSpec, nest
+from synthparts import bent_strips, occa_like, small_set, strip_part
+from test_nesting import check_layout
+
+
+def raster_result(parts, spec: SheetSpec) -> NestResult:
+    """The raster pass alone, per colour, as a NestResult."""
+    layouts = []
+    for colour in sorted({p.colour for p in parts}):
+        items, bad = nesting._prepare([p for p in parts if p.colour == colour], spec, 1)
+        assert not bad
+        run = nesting._raster(items, spec, 1, 10 ** 9)
+        assert run is not None
+        layouts += nesting.sheet_layouts(run[0], items, colour, spec, len(layouts))
+    return NestResult(tuple(layouts), (), 0)
+
+
+def test_raster_layout_keeps_spacing_margin_and_every_part():
+    parts = occa_like(seed=4, n_inner=20, n_outer=24)
+    spec = SheetSpec(rotation="free", spacing=5.0, kerf=0.3, margin=12.0)
+    result = raster_result(parts, spec)
+    check_layout(parts, result, spec)
+    assert len({round(pl.rotation, 3) for pl in result.placements}) > 2  # it does turn parts
+
+
+@pytest.mark.parametrize("rotation,step", [("steps", 30.0), ("locked", 15.0)])
+def test_raster_keeps_the_rotation_rules(rotation, step):
+    parts = small_set(seed=5, n=10)
+    spec = SheetSpec(rotation=rotation, rotation_step=step, spacing=4.0)
+    result = raster_result(parts, spec)
+    check_layout(parts, result, spec)
+    rots = np.array([pl.rotation for pl in result.placements])
+    grid = 180.0 if rotation == "locked" else step
+    assert np.allclose(np.round(rots / grid) * grid, rots, atol=1e-6)
+
+
+def test_coarse_mask_is_the_erosion_by_definition():
+    rng = np.random.default_rng(1)
+    for _ in range(60):
+        m = (rng.random(tuple(rng.integers(3, 30, 2))) < 0.85).astype(np.uint8)
+        for f in (2, 3, 4):
+            mh, mw = m.shape
+            ch, cw = -(-(mh + f) // f), -(-(mw + f) // f)
+            want = np.ones((ch, cw), np.uint8)
+            for a in range(f):
+                for b in range(f):
+                    shifted = np.zeros((ch * f, cw * f), np.uint8)
+                    shifted[a:a + mh, b:b + mw] = m
+                    want &= shifted.reshape(ch, f, cw, f).min(axis=(1, 3))
+            assert np.array_equal(nest_raster._pool_mask(m, f), want)
+
+
+def test_coarse_rejection_never_drops_a_free_position():
+    """Every offset free on the fine grid (checked by direct correlation) is free on the coarse grid."""
+    rng = np.random.default_rng(7)
+    f = nest_raster.COARSE
+    for _ in range(40):
+        occ = (rng.random((40, 36)) < rng.uniform(0.05, 0.5)).astype(np.uint8)
+        mask = (rng.random(tuple(rng.integers(2, 9, 2))) < 0.8).astype(np.uint8)
+        fine = scipy.signal.correlate(occ.astype(float), mask.astype(float), mode="valid") < 0.5
+        cshape = (occ.shape[0] // f + 3, occ.shape[1] // f + 3)
+        coarse_occ = nest_raster._pool_occupied(occ, f, cshape).astype(float)
+        cm = nest_raster._pool_mask(mask, f).astype(float)
+        padded = np.zeros((cshape[0] + cm.shape[0], cshape[1] + cm.shape[1]))
+        padded[:cshape[0], :cshape[1]] = coarse_occ
+        coarse = scipy.signal.correlate(padded, cm, mode="valid") < 0.5
+        jj, ii = np.nonzero(fine)
+        assert coarse[jj // f, ii // f].all()
+
+
+@pytest.mark.parametrize("make", [bent_strips, lambda: occa_like(seed=6, n_inner=12, n_outer=30)])
+def test_nest_keeps_the_better_of_raster_and_skyline(monkeypatch, make):
+    """Bent strips are a set where the two passes differ (the raster drops arms into bends); on
+    Occa-like bands the skyline is at least as good."""
+    parts = make()
+    spec = SheetSpec(rotation="free", spacing=5.0, time_budget=3.0)
+    both = nest(parts, spec)
+    check_layout(parts, both, spec)
+    raster = raster_result(parts, spec)
+    monkeypatch.setattr(nesting, "RASTER_SHARE", 0.0)
+    skyline = nest(parts, spec)
+    assert len(both.sheets) == min(len(skyline.sheets), len(raster.sheets))
+    if make is bent_strips:
+        assert len(raster.sheets) < len(skyline.sheets)
+
+
+def test_small_budget_skips_the_raster_pass():
+    parts = occa_like(seed=6, n_inner=12, n_outer=30)
+    items, _ = nesting._prepare([p for p in parts if p.colour == "outer"], SheetSpec(rotation="free"), 1)
+    assert nesting._raster(items, SheetSpec(rotation="free"), 1, 100) is None
+    assert nesting._raster(items, SheetSpec(rotation="free"), 1, 10 ** 9) is not None
+
+
+def test_part_that_fits_only_diagonally_leaves_the_raster_pass_out():
+    parts = [strip_part("W-01", "outer", 1750, 40), strip_part("W-02", "outer", 600, 40)]
+    spec = SheetSpec(rotation="free")
+    items, _ = nesting._prepare(parts, spec, 1)
+    assert nesting._raster(items, spec, 1, 10 ** 9) is None
+    result = nest(parts, spec, max_evaluations=10 ** 6)
+    assert not result.unplaced
+    check_layout(parts, result, spec)
