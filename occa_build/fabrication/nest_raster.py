@@ -44,13 +44,26 @@ class RasterGrid:
 
     @property
     def touch(self) -> float:
-        """Dilation after which a shape's raster marks every cell the shape touches (plus rounding)."""
-        return self.cell * (np.sqrt(0.5) + 0.125)
+        """Dilation after which a shape's raster marks every cell the shape touches: each cell is
+        marked when any of its SUB x SUB sub-cell centres falls inside, so a sub-cell's half-diagonal
+        plus the fixed-point rounding of the vertices suffices."""
+        return self.cell * (np.sqrt(0.5) / SUB + 2.0 ** -_SUBPIXEL / SUB)
 
     def paint(self, ring: np.ndarray, out: np.ndarray, origin: np.ndarray) -> None:
-        """Mark the cells whose centres lie inside a closed ring (coordinates relative to ``origin``)."""
-        pts = np.round(((ring - origin) / self.cell - 0.5) * (1 << _SUBPIXEL)).astype(np.int32)
-        cv2.fillPoly(out, [pts], 1, lineType=cv2.LINE_8, shift=_SUBPIXEL)
+        """Mark the cells of ``out`` (cells from ``origin``) with a sub-cell centre inside a closed ring."""
+        sub = (ring - origin) / self.cell * SUB
+        lo = np.maximum(np.floor(sub.min(axis=0)).astype(int) // SUB, 0)
+        hi = np.minimum(-(-np.ceil(sub.max(axis=0)).astype(int) // SUB) + 1, out.shape[::-1])
+        if np.any(hi <= lo):
+            return
+        fine = np.zeros(((hi[1] - lo[1]) * SUB, (hi[0] - lo[0]) * SUB), np.uint8)
+        pts = np.round((sub - lo * SUB - 0.5) * (1 << _SUBPIXEL)).astype(np.int32)
+        cv2.fillPoly(fine, [pts], 255, lineType=cv2.LINE_8, shift=_SUBPIXEL)
+        block = cv2.resize(fine, (int(hi[0] - lo[0]), int(hi[1] - lo[1])), interpolation=cv2.INTER_AREA) > 0
+        out[lo[1]:hi[1], lo[0]:hi[0]] |= block.astype(np.uint8)
+
+
+SUB = 4  # sub-cells per cell side when painting
 
 
 def depth(cells: np.ndarray) -> float:
@@ -123,6 +136,26 @@ COARSE = 4  # fine cells per coarse cell side in the quick rejection pass
 FFT_WORKERS = 1
 
 
+SCORES = ("sum", "across", "along", "corner")  # in the order they pay off on Occa's white strips
+
+
+def _score(rule: str, pos: np.ndarray, ext: np.ndarray, grid: RasterGrid) -> tuple[np.ndarray, np.ndarray]:
+    """Primary and tie-break scores of positions (low corners, mm from the usable corner), lower first:
+    'across' fills the sheet's short side first, 'along' its long side, 'sum' leans to the short
+    side, 'corner' grows the filled rectangle evenly."""
+    u, v = grid.u_axis, 1 - grid.u_axis
+    far = pos + ext
+    if rule == "across":
+        return far[:, v], pos[:, u]
+    if rule == "along":
+        return far[:, u], pos[:, v]
+    if rule == "sum":
+        return far[:, v] + 0.5 * far[:, u], pos[:, u]
+    if rule == "corner":
+        return np.maximum(far[:, v] / grid.usable[v], far[:, u] / grid.usable[u]), pos[:, v]
+    raise ValueError(f"unknown raster score {rule!r}")
+
+
 class RasterSheet:
     """One sheet's occupancy and the parts committed to it."""
 
@@ -131,6 +164,7 @@ class RasterSheet:
         self.occupied = np.zeros(grid.shape, np.uint8)
         self.coarse_shape = tuple(sf.next_fast_len(n // COARSE + 3, real=True) for n in grid.shape)
         self.items: list[tuple[int, float, np.ndarray]] = []
+        self.outlines: list[tuple[int, np.ndarray]] = []
         self._spectra: tuple[np.ndarray, np.ndarray] | None = None
         self._room: tuple[int, float] | None = None
 
@@ -158,10 +192,10 @@ class RasterSheet:
                          axes=(1, 2), workers=FFT_WORKERS)
         return [hits[n, :hi[1] + 1, :hi[0] + 1] < 0.5 for n, hi in enumerate(limits)]
 
-    def best(self, shape: RasterShape) -> tuple[tuple[float, float], int, np.ndarray] | None:
-        """Lowest score (far edge across the fill direction, then position along it) over the shape's
-        rotations: (score, rotation index, translation of the rotated part), or None if nothing fits.
-        Rotations are first tested on the optimistic coarse grid, which can only rule positions out."""
+    def best(self, shape: RasterShape, rule: str = SCORES[0]) -> tuple[tuple[float, float], int, np.ndarray] | None:
+        """Lowest score by ``rule`` (see SCORES) over the shape's rotations: (score, rotation index,
+        translation of the rotated part), or None if nothing fits. Rotations are first tested on the
+        optimistic coarse grid, which can only rule positions out."""
         grid = self.grid
         sel = self.fitting(shape)
         if not len(sel):
@@ -178,18 +212,15 @@ class RasterSheet:
         if not sel:
             return None
         fine = self._free([shape.masks[k] for k in sel], self._spectra[0], grid.shape, [limits[k] for k in sel])
-        u, v = grid.u_axis, 1 - grid.u_axis
         best = None
         for k, free in zip(sel, fine):
             if not free.any():
                 continue
-            ext = shape.exts[k]
             jj, ii = np.nonzero(free)
             pos = np.stack([ii, jj], axis=1) * grid.cell
-            far = pos[:, v] + ext[v]
-            along = pos[:, u]
-            i = int(np.lexsort((along, far))[0])
-            score = (round(float(far[i]), 6), round(float(along[i]), 6))
+            first, second = _score(rule, pos, shape.exts[k], grid)
+            i = int(np.lexsort((second, first))[0])
+            score = (round(float(first[i]), 6), round(float(second[i]), 6))
             if best is None or score < best[0]:
                 at = np.asarray(grid.origin) + grid.pad + pos[i] - shape.lows[k]
                 best = (score, k, at)
@@ -201,12 +232,14 @@ class RasterSheet:
         self._spectra = None
         self._room = None
         self.items.append((index, rotation, offset))
+        self.outlines.append((index, outline))
 
 
 def first_fit(order: Sequence[int], shapes: dict[int, RasterShape], classes: Sequence[int],
               outline_at: Callable[[int, float, np.ndarray], np.ndarray], grid: RasterGrid,
-              cap: int | None = None) -> tuple[list[RasterSheet], int] | None:
-    """Fill sheets one by one, each step placing the first part in ``order`` that fits anywhere.
+              rules: Sequence[str] = SCORES[:1], cap: int | None = None) -> tuple[list[RasterSheet], int] | None:
+    """Fill sheets one by one. Each sheet is filled once per score rule, each step placing the first
+    part in ``order`` that fits anywhere; the fill with the most part area is kept.
 
     Part i uses its class's shape ``shapes[classes[i]]``; ``outline_at(i, rotation, offset)`` is the
     outline that a class placement gives part i, in sheet coordinates. Returns None once more than
@@ -216,31 +249,51 @@ def first_fit(order: Sequence[int], shapes: dict[int, RasterShape], classes: Seq
     tried = 0
     remaining = list(order)
     while remaining:
-        sheet = RasterSheet(grid)
-        dead: set[int] = set()
-        while True:
-            found = None
-            for pos, i in enumerate(remaining):
-                c = classes[i]
-                if c in dead:
-                    continue
-                shape = shapes[c]
-                tried += len(sheet.fitting(shape))
-                if cap is not None and tried > cap:
-                    return None
-                spot = sheet.best(shape)
-                if spot is None:
-                    dead.add(c)
-                    continue
-                found = (pos, i, spot)
-                break
-            if found is None:
-                break
-            pos, i, (_, k, at) = found
-            rotation = shapes[classes[i]].rotations[k]
-            sheet.place(i, rotation, outline_at(i, rotation, at), at)
-            del remaining[pos]
+        best = None
+        for rule in rules:
+            sheet, left, used = _fill(remaining, shapes, classes, outline_at, grid, rule)
+            tried += used
+            if cap is not None and tried > cap:
+                return None
+            area = sum(_area(outline) for _, outline in sheet.outlines)
+            if best is None or area > best[0] + 1e-6:
+                best = (area, sheet, left)
+        _, sheet, remaining = best
         if not sheet.items:
             raise AssertionError(f"part {remaining[0]} fits no empty sheet")
         sheets.append(sheet)
     return sheets, tried
+
+
+def _area(ring: np.ndarray) -> float:
+    x, y = ring[:, 0], ring[:, 1]
+    return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+
+
+def _fill(remaining: list[int], shapes: dict[int, RasterShape], classes: Sequence[int],
+          outline_at: Callable[[int, float, np.ndarray], np.ndarray], grid: RasterGrid,
+          rule: str) -> tuple[RasterSheet, list[int], int]:
+    """One sheet filled first-fit by one score rule: the sheet, the parts left, masks tried."""
+    sheet = RasterSheet(grid)
+    left = list(remaining)
+    dead: set[int] = set()
+    tried = 0
+    while True:
+        found = None
+        for pos, i in enumerate(left):
+            c = classes[i]
+            if c in dead:
+                continue
+            tried += len(sheet.fitting(shapes[c]))
+            spot = sheet.best(shapes[c], rule)
+            if spot is None:
+                dead.add(c)
+                continue
+            found = (pos, i, spot)
+            break
+        if found is None:
+            return sheet, left, tried
+        pos, i, (_, k, at) = found
+        rotation = shapes[classes[i]].rotations[k]
+        sheet.place(i, rotation, outline_at(i, rotation, at), at)
+        del left[pos]

@@ -10,7 +10,7 @@ import numpy as np
 from occa_build.errors import UserError
 from occa_build.fabrication.nest_geometry import (Profile, candidate_rotations, canonical_pose, make_profile,
                                                   raster_rotations, rotation_matrix, transform)
-from occa_build.fabrication.nest_raster import RasterGrid, RasterShape, first_fit
+from occa_build.fabrication.nest_raster import SCORES, RasterGrid, RasterShape, first_fit
 from occa_build.fabrication.nest_skyline import SkylineSheet
 from occa_build.fabrication.parts import Part
 
@@ -243,43 +243,54 @@ def _too_big(part: Part, outline: np.ndarray, usable: tuple[float, float]) -> Un
 
 def _pack(items: list[_Item], order: Sequence[int], spec: SheetSpec, u_axis: int,
           gap_weight: float, window: int = 6) -> tuple[list[SkylineSheet], int]:
-    """Fill sheets one by one; each step places the best of the next ``window`` fitting parts."""
-    gap = spec.gap + SPACING_EPS
-    length = spec.height if u_axis == 1 else spec.width
-    depth = spec.width if u_axis == 1 else spec.height
-    columns = int(np.floor((length - 2 * spec.margin + 2 * gap) / spec.resolution + 1e-9))
+    """Fill skyline sheets one by one, in ``order``."""
     sheets: list[SkylineSheet] = []
     evaluations = 0
     remaining = list(order)
     while remaining:
-        sheet = SkylineSheet(columns, spec.resolution, spec.margin - gap, spec.margin - gap,
-                             depth - spec.margin, u_axis, spec.margin, length - spec.margin, gap, gap_weight)
-        dead: set[int] = set()  # congruence classes that no longer fit this sheet
-        while remaining:
-            found = []
-            seen: set[int] = set()
-            for pos, i in enumerate(remaining):
-                c = items[i].cls
-                if c in dead or c in seen:
-                    continue
-                spot = sheet.best(items[i].profiles)
-                evaluations += len(items[i].profiles)
-                if spot is None:
-                    dead.add(c)
-                else:
-                    seen.add(c)
-                    found.append((spot.score, pos, i, spot))
-                    if len(found) >= window:
-                        break
-            if not found:
-                break
-            _, pos, i, spot = min(found, key=lambda f: (f[0], f[1]))
-            sheet.place(i, spot)
-            del remaining[pos]
-        if not sheet.items:
-            raise AssertionError(f"part {items[remaining[0]].part.id} fits no empty sheet")
+        sheet, remaining, ev = _skyline_fill(items, remaining, spec, u_axis, gap_weight, window)
+        evaluations += ev
         sheets.append(sheet)
     return sheets, evaluations
+
+
+def _skyline_fill(items: list[_Item], remaining: list[int], spec: SheetSpec, u_axis: int, gap_weight: float,
+                  window: int = 6) -> tuple[SkylineSheet, list[int], int]:
+    """One skyline sheet; each step places the best of the next ``window`` fitting parts. Returns the
+    sheet, the parts left (in order) and the evaluations spent."""
+    gap = spec.gap + SPACING_EPS
+    length = spec.height if u_axis == 1 else spec.width
+    depth = spec.width if u_axis == 1 else spec.height
+    columns = int(np.floor((length - 2 * spec.margin + 2 * gap) / spec.resolution + 1e-9))
+    sheet = SkylineSheet(columns, spec.resolution, spec.margin - gap, spec.margin - gap,
+                         depth - spec.margin, u_axis, spec.margin, length - spec.margin, gap, gap_weight)
+    left = list(remaining)
+    evaluations = 0
+    dead: set[int] = set()  # congruence classes that no longer fit this sheet
+    while left:
+        found = []
+        seen: set[int] = set()
+        for pos, i in enumerate(left):
+            c = items[i].cls
+            if c in dead or c in seen:
+                continue
+            spot = sheet.best(items[i].profiles)
+            evaluations += len(items[i].profiles)
+            if spot is None:
+                dead.add(c)
+            else:
+                seen.add(c)
+                found.append((spot.score, pos, i, spot))
+                if len(found) >= window:
+                    break
+        if not found:
+            break
+        _, pos, i, spot = min(found, key=lambda f: (f[0], f[1]))
+        sheet.place(i, spot)
+        del left[pos]
+    if not sheet.items:
+        raise AssertionError(f"part {items[left[0]].part.id} fits no empty sheet")
+    return sheet, left, evaluations
 
 
 STALL_LIMIT = 200  # local-search moves without one sheet fewer before giving up (deterministic)
@@ -297,9 +308,10 @@ def _orders(items: list[_Item]) -> list[list[int]]:
 
 
 def _raster(items: list[_Item], spec: SheetSpec, u_axis: int, budget: int) -> tuple[list[list[Slot]], int] | None:
-    """One raster first-fit pass, largest parts first, if its estimated cost fits ``RASTER_SHARE`` of the
-    budget: (sheets, evaluations spent), or None when skipped, over budget or (never expected) when
-    the exact check finds its layout too tight."""
+    """One raster first-fit pass, largest parts first, each sheet filled by as many score rules as
+    ``RASTER_SHARE`` of the budget affords by estimate: (sheets, evaluations spent), or None when not
+    even one rule is affordable, over budget or (never expected) when the exact check finds its
+    layout too tight."""
     gap = spec.gap + SPACING_EPS
     grid = RasterGrid.make(spec.width, spec.height, spec.margin, gap, raster_cell(spec), u_axis)
     reps = sorted({it.cls for it in items})
@@ -307,15 +319,16 @@ def _raster(items: list[_Item], spec: SheetSpec, u_axis: int, budget: int) -> tu
     usable = (spec.width - 2 * spec.margin) * (spec.height - 2 * spec.margin)
     sheets_low = np.ceil(sum(it.area for it in items) / usable)
     prep = len(reps) * RASTER_PREP
-    estimate = prep + RASTER_WEIGHT * sheets_low * sum(len(t) for t in turns.values())
-    if len(items) < 2 or estimate > RASTER_SHARE * budget:
+    per_rule = RASTER_WEIGHT * sheets_low * sum(len(t) for t in turns.values())
+    rules = SCORES[:int(np.clip((RASTER_SHARE * budget - prep) // max(per_rule, 1.0), 0, len(SCORES)))]
+    if len(items) < 2 or not rules:
         return None
     shapes = {c: RasterShape.make(items[c].part.outline, turns[c], grid, gap) for c in reps}
     if any(not shapes[c].rotations for c in reps):
         return None  # a part that fits only at a rotation the raster pass does not try
     order = sorted(range(len(items)), key=lambda i: (-round(items[i].area, 1), items[i].part.id))
     run = first_fit(order, shapes, [it.cls for it in items], lambda i, r, off: outline_of(items, i, r, off), grid,
-                    int((budget - prep) / RASTER_WEIGHT))
+                    rules, int((budget - prep) / RASTER_WEIGHT))
     if run is None:
         return None
     sheets, tried = run

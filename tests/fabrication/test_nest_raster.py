@@ -12,13 +12,16 @@ from synthparts import bent_strips, occa_like, small_set, strip_part
 from test_nesting import check_layout
 
 
-def raster_result(parts, spec: SheetSpec) -> NestResult:
-    """The raster pass alone, per colour, as a NestResult."""
+def raster_result(parts, spec: SheetSpec, budget: int | None = None) -> NestResult:
+    """The raster pass alone, per colour, as a NestResult; with ``budget``, each colour gets the share
+    of it that ``nest`` gives (so the same score rules), else every rule."""
     layouts = []
     for colour in sorted({p.colour for p in parts}):
-        items, bad = nesting._prepare([p for p in parts if p.colour == colour], spec, 1)
+        group = [p for p in parts if p.colour == colour]
+        items, bad = nesting._prepare(group, spec, 1)
         assert not bad
-        run = nesting._raster(items, spec, 1, 10 ** 9)
+        share = 10 ** 9 if budget is None else max(1, int(budget * len(group) / len(parts)))
+        run = nesting._raster(items, spec, 1, share)
         assert run is not None
         layouts += nesting.sheet_layouts(run[0], items, colour, spec, len(layouts))
     return NestResult(tuple(layouts), (), 0)
@@ -77,19 +80,19 @@ def test_coarse_rejection_never_drops_a_free_position():
         assert coarse[jj // f, ii // f].all()
 
 
-@pytest.mark.parametrize("make", [bent_strips, lambda: occa_like(seed=6, n_inner=12, n_outer=30)])
+@pytest.mark.parametrize("make", [lambda: bent_strips(12), lambda: occa_like(seed=6, n_inner=12, n_outer=20)])
 def test_nest_keeps_the_better_of_raster_and_skyline(monkeypatch, make):
-    """Bent strips are a set where the two passes differ (the raster drops arms into bends); on
-    Occa-like bands the skyline is at least as good."""
+    """Bent strips are a set where the raster pass wins (it drops arms into bends); on Occa-like
+    bands the skyline is at least as good."""
     parts = make()
-    spec = SheetSpec(rotation="free", spacing=5.0, time_budget=3.0)
+    spec = SheetSpec(rotation="free", spacing=5.0, time_budget=1.0)
     both = nest(parts, spec)
     check_layout(parts, both, spec)
-    raster = raster_result(parts, spec)
+    raster = raster_result(parts, spec, int(spec.time_budget * nesting.EVALUATIONS_PER_SECOND))
     monkeypatch.setattr(nesting, "RASTER_SHARE", 0.0)
     skyline = nest(parts, spec)
     assert len(both.sheets) == min(len(skyline.sheets), len(raster.sheets))
-    if make is bent_strips:
+    if parts[0].id.startswith("V-"):
         assert len(raster.sheets) < len(skyline.sheets)
 
 
@@ -108,3 +111,32 @@ def test_part_that_fits_only_diagonally_leaves_the_raster_pass_out():
     result = nest(parts, spec, max_evaluations=10 ** 6)
     assert not result.unplaced
     check_layout(parts, result, spec)
+
+
+def test_painted_cells_cover_every_cell_a_shape_touches():
+    """The raster's premise, against shapely: after the ``touch`` dilation, every grid cell that the
+    shape intersects is marked (so no shared cell means no overlap)."""
+    from shapely import Polygon, box
+
+    rng = np.random.default_rng(3)
+    grid = nest_raster.RasterGrid.make(300, 200, 10, 5, 5.0, 1)
+    o = np.asarray(grid.origin)
+    checked = 0
+    for _ in range(120):
+        n = int(rng.integers(3, 9))
+        ang = np.sort(rng.uniform(0, 2 * np.pi, n))
+        rad = rng.uniform(1, 30, n)
+        ring = rng.uniform(20, 150, 2) + np.c_[rad * np.cos(ang), rad * np.sin(ang)]
+        shape = Polygon(ring)
+        if not shape.is_valid:
+            continue
+        out = np.zeros(grid.shape, np.uint8)
+        grid.paint(nest_raster._ring(ring, grid.touch), out, o)
+        x0, y0, x1, y1 = shape.bounds
+        for j in range(int((y0 - o[1]) // grid.cell), int((y1 - o[1]) // grid.cell) + 1):
+            for i in range(int((x0 - o[0]) // grid.cell), int((x1 - o[0]) // grid.cell) + 1):
+                cell = box(*(o + grid.cell * np.array([i, j])), *(o + grid.cell * np.array([i + 1, j + 1])))
+                if shape.intersects(cell):
+                    checked += 1
+                    assert out[j, i], (ring.tolist(), i, j)
+    assert checked > 1000
