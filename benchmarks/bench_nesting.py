@@ -214,7 +214,7 @@ def bench(name: str, parts: list[Part], gap: float, rotation: str, step: float, 
     print(f"\n## {name}: {len(parts)} parts, spacing {gap:g} mm, rotation {rotation}"
           f"{'' if rotation != 'steps' else f' {step:g} deg'}, sheets {W:g} x {H:g} mm; "
           f"part area = {total / (W * H):.2f} sheets")
-    rows = [("ours (skyline true shape)", run_ours(parts, gap, rotation, step, budget))]
+    rows = [("ours (raster + skyline, true shape)", run_ours(parts, gap, rotation, step, budget))]
     if peers:
         rows.append(("rectpack MaxRectsBssf (boxes)", run_rectpack(parts, gap)))
         n_rot = 4 if rotation != "free" else 8
