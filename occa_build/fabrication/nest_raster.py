@@ -237,13 +237,15 @@ class RasterSheet:
 
 def first_fit(order: Sequence[int], shapes: dict[int, RasterShape], classes: Sequence[int],
               outline_at: Callable[[int, float, np.ndarray], np.ndarray], grid: RasterGrid,
-              rules: Sequence[str] = SCORES[:1], cap: int | None = None) -> tuple[list[RasterSheet], int] | None:
+              rules: Sequence[str] = SCORES[:1], cap: int | None = None,
+              progress: Callable[[int, int], None] | None = None) -> tuple[list[RasterSheet] | None, int]:
     """Fill sheets one by one. Each sheet is filled once per score rule, each step placing the first
     part in ``order`` that fits anywhere; the fill with the most part area is kept.
 
     Part i uses its class's shape ``shapes[classes[i]]``; ``outline_at(i, rotation, offset)`` is the
-    outline that a class placement gives part i, in sheet coordinates. Returns None once more than
-    ``cap`` rotation masks were tried, so a bounded run stays deterministic.
+    outline that a class placement gives part i, in sheet coordinates. Returns the sheets (None once
+    more than ``cap`` rotation masks were tried, so a bounded run stays deterministic) and the masks
+    tried. ``progress(sheets, tried)`` is called after each sheet.
     """
     sheets: list[RasterSheet] = []
     tried = 0
@@ -254,7 +256,7 @@ def first_fit(order: Sequence[int], shapes: dict[int, RasterShape], classes: Seq
             sheet, left, used = _fill(remaining, shapes, classes, outline_at, grid, rule)
             tried += used
             if cap is not None and tried > cap:
-                return None
+                return None, tried
             area = sum(_area(outline) for _, outline in sheet.outlines)
             if best is None or area > best[0] + 1e-6:
                 best = (area, sheet, left)
@@ -262,6 +264,8 @@ def first_fit(order: Sequence[int], shapes: dict[int, RasterShape], classes: Seq
         if not sheet.items:
             raise AssertionError(f"part {remaining[0]} fits no empty sheet")
         sheets.append(sheet)
+        if progress:
+            progress(len(sheets), tried)
     return sheets, tried
 
 

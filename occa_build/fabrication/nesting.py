@@ -297,21 +297,23 @@ STALL_LIMIT = 200  # local-search moves without one sheet fewer before giving up
 
 
 def _orders(items: list[_Item]) -> list[list[int]]:
-    """Deterministic starting orders: longest first, largest first, flattest first (curvature bands)."""
+    """Deterministic starting orders: largest first, flattest first (curvature bands), longest first."""
     idx = list(range(len(items)))
     by_len = sorted(idx, key=lambda i: (-round(items[i].length, 3), -items[i].area, items[i].part.id))
     by_area = sorted(idx, key=lambda i: (-round(items[i].area, 1), items[i].part.id))
     bands = np.quantile([it.bend for it in items], [0.25, 0.5, 0.75]) if items else []
     by_bend = sorted(idx, key=lambda i: (int(np.searchsorted(bands, items[i].bend)), -round(items[i].length, 3),
                                          items[i].part.id))
-    return [by_len, by_bend, by_area]
+    return [by_area, by_bend, by_len]
 
 
-def _raster(items: list[_Item], spec: SheetSpec, u_axis: int, budget: int) -> tuple[list[list[Slot]], int] | None:
+def _raster(items: list[_Item], spec: SheetSpec, u_axis: int, budget: int,
+            progress: Callable[[float, int], None] | None = None) -> tuple[list[list[Slot]] | None, int]:
     """One raster first-fit pass, largest parts first, each sheet filled by as many score rules as
-    ``RASTER_SHARE`` of the budget affords by estimate: (sheets, evaluations spent), or None when not
-    even one rule is affordable, over budget or (never expected) when the exact check finds its
-    layout too tight."""
+    ``RASTER_SHARE`` of the budget affords by estimate: the sheets and the evaluations spent. The
+    sheets are None when not even one rule is affordable, when the pass runs over the budget or
+    (never expected) when the exact check finds its layout too tight. ``progress(spent, sheets)``
+    follows it sheet by sheet."""
     gap = spec.gap + SPACING_EPS
     grid = RasterGrid.make(spec.width, spec.height, spec.margin, gap, raster_cell(spec), u_axis)
     reps = sorted({it.cls for it in items})
@@ -322,18 +324,20 @@ def _raster(items: list[_Item], spec: SheetSpec, u_axis: int, budget: int) -> tu
     per_rule = RASTER_WEIGHT * sheets_low * sum(len(t) for t in turns.values())
     rules = SCORES[:int(np.clip((RASTER_SHARE * budget - prep) // max(per_rule, 1.0), 0, len(SCORES)))]
     if len(items) < 2 or not rules:
-        return None
+        return None, 0
     shapes = {c: RasterShape.make(items[c].part.outline, turns[c], grid, gap) for c in reps}
     if any(not shapes[c].rotations for c in reps):
-        return None  # a part that fits only at a rotation the raster pass does not try
+        return None, prep  # a part that fits only at a rotation the raster pass does not try
     order = sorted(range(len(items)), key=lambda i: (-round(items[i].area, 1), items[i].part.id))
     run = first_fit(order, shapes, [it.cls for it in items], lambda i, r, off: outline_of(items, i, r, off), grid,
-                    rules, int((budget - prep) / RASTER_WEIGHT))
-    if run is None:
-        return None
+                    rules, int((budget - prep) / RASTER_WEIGHT),
+                    None if progress is None else lambda n, tried: progress(prep + tried * RASTER_WEIGHT, n))
     sheets, tried = run
+    spent = prep + int(tried * RASTER_WEIGHT)
+    if sheets is None:
+        return None, spent
     slots = [[(i, r, off) for i, r, off in sh.items] for sh in sheets]
-    return (slots, prep + int(tried * RASTER_WEIGHT)) if _spaced(items, slots, spec) else None
+    return (slots if _spaced(items, slots, spec) else None), spent
 
 
 def _spaced(items: list[_Item], sheets: list[list[Slot]], spec: SheetSpec) -> bool:
@@ -379,14 +383,12 @@ def _nest_colour(parts: Sequence[Part], spec: SheetSpec, budget: int, progress: 
     if not items:
         return [], items, bad, 0
     rng = np.random.default_rng(20230)
-    spent = 0
-    raster = _raster(items, spec, u_axis, budget)
-    if raster is not None:
-        spent += raster[1]
-        if progress:
-            progress(min(1.0, spent / budget), f"{label}: {len(raster[0])} sheets")
+    raster, spent = _raster(items, spec, u_axis, budget, None if progress is None else
+                            lambda used, n: progress(min(1.0, used / budget), f"{label}: raster, {n} sheets"))
+    if progress:
+        progress(min(1.0, spent / budget), f"{label}: raster {len(raster) if raster else '-'} sheets")
     best = None
-    candidates = [(o, w) for w in (2.0, 4.0, 1.0) for o in _orders(items)]
+    candidates = [(o, w) for w in (1.0, 2.0, 4.0) for o in _orders(items)]
     tried = 0
     for order, weight in candidates:
         sheets, ev = _pack(items, order, spec, u_axis, weight)
@@ -402,7 +404,7 @@ def _nest_colour(parts: Sequence[Part], spec: SheetSpec, budget: int, progress: 
     usable = (spec.width - 2 * spec.margin) * (spec.height - 2 * spec.margin)
     lower = int(np.ceil(sum(it.area for it in items) / usable - 1e-9))
     if raster is not None:
-        lower = max(lower, len(raster[0]) - 1)
+        lower = max(lower, len(raster) - 1)
     stall = 0
     while spent < budget and len(items) > 1 and len(best[1]) > lower and stall < STALL_LIMIT:
         cost0, sheets0, order0, weight = best
@@ -422,8 +424,8 @@ def _nest_colour(parts: Sequence[Part], spec: SheetSpec, budget: int, progress: 
         if progress:
             progress(min(1.0, spent / budget), f"{label}: {len(best[1])} sheets")
     slots = _slots(best[1])
-    if raster is not None and _cost(raster[0], items) < _cost(slots, items):
-        slots = raster[0]
+    if raster is not None and _cost(raster, items) < _cost(slots, items):
+        slots = raster
     return slots, items, bad, spent
 
 

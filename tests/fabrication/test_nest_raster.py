@@ -18,12 +18,13 @@ def raster_result(parts, spec: SheetSpec, budget: int | None = None) -> NestResu
     layouts = []
     for colour in sorted({p.colour for p in parts}):
         group = [p for p in parts if p.colour == colour]
-        items, bad = nesting._prepare(group, spec, 1)
+        u_axis = 1 if spec.height >= spec.width else 0
+        items, bad = nesting._prepare(group, spec, u_axis)
         assert not bad
         share = 10 ** 9 if budget is None else max(1, int(budget * len(group) / len(parts)))
-        run = nesting._raster(items, spec, 1, share)
-        assert run is not None
-        layouts += nesting.sheet_layouts(run[0], items, colour, spec, len(layouts))
+        slots, _ = nesting._raster(items, spec, u_axis, share)
+        assert slots is not None
+        layouts += nesting.sheet_layouts(slots, items, colour, spec, len(layouts))
     return NestResult(tuple(layouts), (), 0)
 
 
@@ -33,6 +34,12 @@ def test_raster_layout_keeps_spacing_margin_and_every_part():
     result = raster_result(parts, spec)
     check_layout(parts, result, spec)
     assert len({round(pl.rotation, 3) for pl in result.placements}) > 2  # it does turn parts
+
+
+def test_raster_on_a_landscape_sheet():
+    parts = bent_strips(8)
+    spec = SheetSpec(width=1600, height=1000, rotation="steps", rotation_step=45.0, spacing=5.0)
+    check_layout(parts, raster_result(parts, spec), spec)
 
 
 @pytest.mark.parametrize("rotation,step", [("steps", 30.0), ("locked", 15.0)])
@@ -99,15 +106,16 @@ def test_nest_keeps_the_better_of_raster_and_skyline(monkeypatch, make):
 def test_small_budget_skips_the_raster_pass():
     parts = occa_like(seed=6, n_inner=12, n_outer=30)
     items, _ = nesting._prepare([p for p in parts if p.colour == "outer"], SheetSpec(rotation="free"), 1)
-    assert nesting._raster(items, SheetSpec(rotation="free"), 1, 100) is None
-    assert nesting._raster(items, SheetSpec(rotation="free"), 1, 10 ** 9) is not None
+    assert nesting._raster(items, SheetSpec(rotation="free"), 1, 100) == (None, 0)
+    slots, spent = nesting._raster(items, SheetSpec(rotation="free"), 1, 10 ** 9)
+    assert slots is not None and spent > 0
 
 
 def test_part_that_fits_only_diagonally_leaves_the_raster_pass_out():
     parts = [strip_part("W-01", "outer", 1750, 40), strip_part("W-02", "outer", 600, 40)]
     spec = SheetSpec(rotation="free")
     items, _ = nesting._prepare(parts, spec, 1)
-    assert nesting._raster(items, spec, 1, 10 ** 9) is None
+    assert nesting._raster(items, spec, 1, 10 ** 9)[0] is None
     result = nest(parts, spec, max_evaluations=10 ** 6)
     assert not result.unplaced
     check_layout(parts, result, spec)
@@ -140,3 +148,11 @@ def test_painted_cells_cover_every_cell_a_shape_touches():
                     checked += 1
                     assert out[j, i], (ring.tolist(), i, j)
     assert checked > 1000
+
+
+def test_progress_follows_the_raster_pass_and_never_goes_back():
+    seen = []
+    nest(bent_strips(12), SheetSpec(rotation="free", time_budget=1.0), progress=lambda f, msg: seen.append((f, msg)))
+    fracs = [f for f, _ in seen]
+    assert any("raster, 1 sheets" in m for _, m in seen)
+    assert fracs[-1] == 1.0 and all(b >= a - 1e-12 for a, b in zip(fracs, fracs[1:]))
