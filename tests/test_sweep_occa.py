@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -12,9 +13,12 @@ import pytest
 from conftest import ROOT, run_cli, tree_bytes
 from occa_build.fabrication.materials import find_material
 
-# the project as shipped, its sweep included; cut files as DXF and the guide as HTML keep it quick
-OCCA = (ROOT / "projects" / "occa.toml").read_text().replace("time_budget = 5.0", "time_budget = 1.0") + \
-    '\n[outputs]\nguide_formats = ["html"]\ncut_formats = ["dxf"]\n'
+# the project as shipped, its sweep included; a 1 s nesting budget, cut files as DXF and the guide
+# as HTML keep it quick
+OCCA, _budgets = re.subn(r"(?m)^time_budget = [0-9.]+", "time_budget = 1.0",
+                         (ROOT / "projects" / "occa.toml").read_text())
+assert _budgets == 1, "projects/occa.toml should set sheet.time_budget once"
+OCCA += '\n[outputs]\nguide_formats = ["html"]\ncut_formats = ["dxf"]\n'
 
 
 def sweep(tmp_path: Path, name: str, *flags: str) -> Path:

@@ -19,6 +19,9 @@ import scipy.fft as sf
 from occa_build.fabrication.nest_geometry import transform
 
 QUAD_SEGS = 8
+SUB = 4  # sub-cells per cell side when painting
+COARSE = 4  # fine cells per coarse cell side in the quick rejection pass
+FFT_WORKERS = 1  # scipy.fft threads: the executor already runs tasks side by side
 _SAG = 1.0 / np.cos(np.pi / (4 * QUAD_SEGS))  # shapely's buffer is inscribed; this circumscribes it
 _SUBPIXEL = 4  # cv2.fillPoly fixed-point bits
 
@@ -61,9 +64,6 @@ class RasterGrid:
         cv2.fillPoly(fine, [pts], 255, lineType=cv2.LINE_8, shift=_SUBPIXEL)
         block = cv2.resize(fine, (int(hi[0] - lo[0]), int(hi[1] - lo[1])), interpolation=cv2.INTER_AREA) > 0
         out[lo[1]:hi[1], lo[0]:hi[0]] |= block.astype(np.uint8)
-
-
-SUB = 4  # sub-cells per cell side when painting
 
 
 def depth(cells: np.ndarray) -> float:
@@ -130,10 +130,6 @@ class RasterShape:
         return cls(tuple(keep), np.asarray(lows).reshape(-1, 2), np.asarray(exts).reshape(-1, 2),
                    np.array([int(m.sum()) for m in masks], int), np.array([depth(m) for m in masks]),
                    tuple(masks), tuple(_pool_mask(m, COARSE) for m in masks))
-
-
-COARSE = 4  # fine cells per coarse cell side in the quick rejection pass
-FFT_WORKERS = 1
 
 
 SCORES = ("sum", "across", "along", "corner")  # in the order they pay off on Occa's white strips
