@@ -365,6 +365,7 @@ def outline_of(items: list[_Item], i: int, rotation: float, offset: np.ndarray) 
 
 
 def _slots(sheets: list[SkylineSheet]) -> list[list[Slot]]:
+    """Skyline sheets as slots."""
     return [[(i, float(prof.rotation), off) for i, prof, off in s.items] for s in sheets]
 
 
@@ -385,8 +386,6 @@ def _nest_colour(parts: Sequence[Part], spec: SheetSpec, budget: int, progress: 
     rng = np.random.default_rng(20230)
     raster, spent = _raster(items, spec, u_axis, budget, None if progress is None else
                             lambda used, n: progress(min(1.0, used / budget), f"{label}: raster, {n} sheets"))
-    if progress:
-        progress(min(1.0, spent / budget), f"{label}: raster {len(raster) if raster else '-'} sheets")
     best = None
     candidates = [(o, w) for w in (1.0, 2.0, 4.0) for o in _orders(items)]
     tried = 0
@@ -403,8 +402,6 @@ def _nest_colour(parts: Sequence[Part], spec: SheetSpec, budget: int, progress: 
             break
     usable = (spec.width - 2 * spec.margin) * (spec.height - 2 * spec.margin)
     lower = int(np.ceil(sum(it.area for it in items) / usable - 1e-9))
-    if raster is not None:
-        lower = max(lower, len(raster) - 1)
     stall = 0
     while spent < budget and len(items) > 1 and len(best[1]) > lower and stall < STALL_LIMIT:
         cost0, sheets0, order0, weight = best
