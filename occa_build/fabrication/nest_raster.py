@@ -1,5 +1,5 @@
-"""Raster first-fit nesting: each part goes to the free spot of an occupancy grid that reaches least
-far across the sheet (then least far along it).
+"""Raster first-fit nesting: each part goes to the free spot of an occupancy grid that scores lowest
+by one of a few placement rules (see SCORES); each sheet keeps the fullest of its rules' fills.
 
 Collisions are found for every position at once by FFT correlation of a part's mask with the
 sheet's occupancy. Both rasters are conservative (every cell a shape touches is marked), so a
@@ -160,7 +160,6 @@ class RasterSheet:
         self.occupied = np.zeros(grid.shape, np.uint8)
         self.coarse_shape = tuple(sf.next_fast_len(n // COARSE + 3, real=True) for n in grid.shape)
         self.items: list[tuple[int, float, np.ndarray]] = []
-        self.outlines: list[tuple[int, np.ndarray]] = []
         self._spectra: tuple[np.ndarray, np.ndarray] | None = None
         self._room: tuple[int, float] | None = None
 
@@ -228,15 +227,14 @@ class RasterSheet:
         self._spectra = None
         self._room = None
         self.items.append((index, rotation, offset))
-        self.outlines.append((index, outline))
 
 
-def first_fit(order: Sequence[int], shapes: dict[int, RasterShape], classes: Sequence[int],
+def first_fit(order: Sequence[int], shapes: dict[int, RasterShape], classes: Sequence[int], areas: Sequence[float],
               outline_at: Callable[[int, float, np.ndarray], np.ndarray], grid: RasterGrid,
               rules: Sequence[str] = SCORES[:1], cap: int | None = None,
               progress: Callable[[int, int], None] | None = None) -> tuple[list[RasterSheet] | None, int]:
     """Fill sheets one by one. Each sheet is filled once per score rule, each step placing the first
-    part in ``order`` that fits anywhere; the fill with the most part area is kept.
+    part in ``order`` that fits anywhere; the fill with the most part area (``areas[i]``) is kept.
 
     Part i uses its class's shape ``shapes[classes[i]]``; ``outline_at(i, rotation, offset)`` is the
     outline that a class placement gives part i, in sheet coordinates. Returns the sheets (None once
@@ -253,7 +251,7 @@ def first_fit(order: Sequence[int], shapes: dict[int, RasterShape], classes: Seq
             tried += used
             if cap is not None and tried > cap:
                 return None, tried
-            area = sum(_area(outline) for _, outline in sheet.outlines)
+            area = sum(areas[i] for i, _, _ in sheet.items)
             if best is None or area > best[0] + 1e-6:
                 best = (area, sheet, left)
         _, sheet, remaining = best
@@ -263,11 +261,6 @@ def first_fit(order: Sequence[int], shapes: dict[int, RasterShape], classes: Seq
         if progress:
             progress(len(sheets), tried)
     return sheets, tried
-
-
-def _area(ring: np.ndarray) -> float:
-    x, y = ring[:, 0], ring[:, 1]
-    return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
 
 
 def _fill(remaining: list[int], shapes: dict[int, RasterShape], classes: Sequence[int],

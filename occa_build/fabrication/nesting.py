@@ -329,7 +329,8 @@ def _raster(items: list[_Item], spec: SheetSpec, u_axis: int, budget: int,
     if any(not shapes[c].rotations for c in reps):
         return None, prep  # a part that fits only at a rotation the raster pass does not try
     order = sorted(range(len(items)), key=lambda i: (-round(items[i].area, 1), items[i].part.id))
-    run = first_fit(order, shapes, [it.cls for it in items], lambda i, r, off: outline_of(items, i, r, off), grid,
+    run = first_fit(order, shapes, [it.cls for it in items], [it.area for it in items],
+                    lambda i, r, off: outline_of(items, i, r, off), grid,
                     rules, int((budget - prep) / RASTER_WEIGHT),
                     None if progress is None else lambda n, tried: progress(prep + tried * RASTER_WEIGHT, n))
     sheets, tried = run
