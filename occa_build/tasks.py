@@ -318,23 +318,58 @@ def _material_cutter(p: Any) -> tuple[Any, Any]:
     return material, cutter
 
 
-def nesting(p: Any, fabrication: Artifact) -> Artifact:
-    """True-shape nesting of the parts on sheets, inner and outer colours apart."""
+def _sheet_spec(p: Any, cutter: Any) -> Any:
+    from occa_build.fabrication.nesting import SheetSpec
+
+    sh = p.sheet
+    return SheetSpec(width=sh.width, height=sh.height, margin=sh.margin, spacing=sh.spacing, kerf=cutter.gap,
+                     rotation=sh.rotation, rotation_step=sh.rotation_step, time_budget=sh.time_budget)
+
+
+def _nest_data(res: Any) -> dict:
+    from dataclasses import asdict
+
+    return {"sheets": [asdict(s) for s in res.sheets], "unplaced": [asdict(u) for u in res.unplaced],
+            "evaluations": res.evaluations}
+
+
+COLOURS = ("inner", "outer")
+
+
+def _nest_of(p: Any, fabrication: Artifact, colour: str) -> Artifact:
+    from occa_build.fabrication import nesting
+    from occa_build.fabrication.materials import prepare_parts
+
+    _, cutter = _material_cutter(p)
+    parts = prepare_parts(_parts(fabrication), cutter)
+    unknown = sorted({q.colour for q in parts} - set(COLOURS))
+    if unknown:
+        raise AssertionError(f"parts of colour {unknown[0]!r}: nesting knows only {COLOURS}")
+    return Artifact(data=_nest_data(nesting.nest_colour(parts, _sheet_spec(p, cutter), colour)))
+
+
+def nest_inner(p: Any, fabrication: Artifact) -> Artifact:
+    """True-shape nesting of the inner parts on their own sheets (its share of the budget)."""
+    return _nest_of(p, fabrication, "inner")
+
+
+def nest_outer(p: Any, fabrication: Artifact) -> Artifact:
+    """True-shape nesting of the outer parts on their own sheets (its share of the budget)."""
+    return _nest_of(p, fabrication, "outer")
+
+
+def nesting(p: Any, nest_inner: Artifact, nest_outer: Artifact) -> Artifact:
+    """All sheets, inner colour first: the colours nested side by side, joined and reported."""
     from dataclasses import asdict
 
     from occa_build.fabrication import machine
-    from occa_build.fabrication.materials import prepare_parts
-    from occa_build.fabrication.nesting import SheetSpec, nest
+    from occa_build.fabrication.materials import find_material
+    from occa_build.fabrication.nesting import merge
 
-    material, cutter = _material_cutter(p)
-    parts = prepare_parts(_parts(fabrication), cutter)
-    sh = p.sheet
-    spec = SheetSpec(width=sh.width, height=sh.height, margin=sh.margin, spacing=sh.spacing, kerf=cutter.gap,
-                     rotation=sh.rotation, rotation_step=sh.rotation_step, time_budget=sh.time_budget)
-    res = nest(parts, spec)
+    m = p.material
+    material = find_material(m.name, density=m.density, thickness=m.thickness)
+    res = merge(_nest_result(c) for c in (nest_inner, nest_outer))
     use = machine.material_use(res, material, p.material.thickness)
-    data = {"sheets": [asdict(s) for s in res.sheets], "unplaced": [asdict(u) for u in res.unplaced],
-            "evaluations": res.evaluations}
     report = {
         "sheets": len(res.sheets),
         "utilization": round(res.utilisation, 6),
@@ -348,7 +383,7 @@ def nesting(p: Any, fabrication: Artifact) -> Artifact:
             "parts_mass_kg": round(sum(u.part_mass_kg for u in use), 4),
         },
     }
-    return Artifact(data=data, report=report)
+    return Artifact(data=_nest_data(res), report=report)
 
 
 def _nest_result(nesting: Artifact) -> Any:
@@ -522,8 +557,11 @@ TASKS: tuple[Task, ...] = (
                 "tags"),
          deps=("subdivided", "relaxed", "splices"), libs=("numpy", "shapely", "trimesh"),
          doc="strips, layers, rivets, tags, unrolled parts with closure tabs and splices"),
-    Task("nesting", nesting, version=5, reads=("sheet", "cutter", "material"), deps=("fabrication",),
-         libs=("numpy", "scipy", "shapely", "opencv-contrib-python-headless"), doc="true-shape nesting on sheets"),
+    *(Task(f"nest_{c}", fn, version=5, reads=("sheet", "cutter", "material"), deps=("fabrication",),
+           libs=("numpy", "scipy", "shapely", "opencv-contrib-python-headless"),
+           doc=f"true-shape nesting of the {c} parts") for c, fn in zip(COLOURS, (nest_inner, nest_outer))),
+    Task("nesting", nesting, version=6, reads=("material",), deps=tuple(f"nest_{c}" for c in COLOURS),
+         libs=("numpy",), doc="all sheets and their material: the colours joined"),
     Task("cutfiles", cutfiles, version=2, reads=("cutter", "material", "outputs.cut_formats"),
          deps=("fabrication", "nesting"), libs=("numpy", "ezdxf", "opencv-contrib-python-headless", "shapely"),
          doc="DXF, SVG and PNG per sheet; machine time"),

@@ -89,8 +89,9 @@ def test_sheet_size_change_reruns_only_nesting_and_what_follows(tmp_path):
     wider = spec.model_copy(update={"sheet": spec.sheet.model_copy(update={"width": 1100.0})})
     second = build(g, wider, store, inputs_root=ROOT / "projects")
     ran = set(second.ran())
-    assert {"nesting", "cutfiles"} <= ran
-    assert ran <= {"nesting"} | g.dependants("nesting")  # parts are cut to the cutter's bay, not the sheet
+    nests = {"nest_inner", "nest_outer"}
+    assert nests | {"nesting", "cutfiles"} <= ran
+    assert ran <= nests | g.dependants("nest_inner") | g.dependants("nest_outer")  # parts: cut to the bay
     # a smaller bay (on a smaller sheet) splits the rings: then the parts must change
     small = spec.model_copy(update={"sheet": spec.sheet.model_copy(update={"width": 500.0, "height": 500.0}),
                                     "cutter": spec.cutter.model_copy(update={"bay": (480.0, 480.0)})})

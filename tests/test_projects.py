@@ -80,6 +80,7 @@ def test_occa_sheet_size_change_reruns_only_nesting_and_what_follows(cache):
     spec = loaded.spec.model_copy(update={"sheet": loaded.spec.sheet.model_copy(update={"width": 1250.0})})
     second = run(g, spec, Store(cache), inputs_root=ROOT / "projects")
     ran = set(second.ran())
-    assert "nesting" in ran and ran <= {"nesting"} | g.dependants("nesting")
+    nests = {"nest_inner", "nest_outer"}
+    assert nests | {"nesting"} <= ran and ran <= nests | g.dependants("nest_inner") | g.dependants("nest_outer")
     assert second.records["fabrication"].output == first.records["fabrication"].output
     assert second.records["nesting"].output != first.records["nesting"].output

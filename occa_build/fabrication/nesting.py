@@ -437,37 +437,70 @@ def sheet_layouts(sheets: list[list[Slot]], items: list[_Item], colour: str, spe
     return out
 
 
-def nest(parts: Iterable[Part], spec: SheetSpec = SheetSpec(), progress: Progress | None = None,
-         max_evaluations: int | None = None) -> NestResult:
-    """Nest parts by colour (inner sheets first) within a deterministic evaluation budget.
-
-    The budget is ``max_evaluations`` or ``spec.time_budget * EVALUATIONS_PER_SECOND`` profile
-    evaluations, so results never depend on machine speed.
-    """
+def _checked(parts: Iterable[Part], spec: SheetSpec) -> list[Part]:
     spec.check()
     parts = list(parts)
     ids = [p.id for p in parts]
     if len(set(ids)) != len(ids):
         dup = sorted({i for i in ids if ids.count(i) > 1})[0]
         raise NestingError(f"part id {dup!r} appears more than once")
+    return parts
+
+
+def colours_of(parts: Iterable[Part]) -> list[str]:
+    """The parts' colours in sheet order: inner, outer, then any other by name."""
+    return sorted({p.colour for p in parts}, key=lambda c: (c != "inner", c != "outer", c))
+
+
+def colour_budget(parts: Sequence[Part], spec: SheetSpec, colour: str, max_evaluations: int | None = None) -> int:
+    """One colour's share of the evaluation budget, in proportion to its part count."""
     budget = int(max_evaluations if max_evaluations is not None else spec.time_budget * EVALUATIONS_PER_SECOND)
-    colours = sorted({p.colour for p in parts}, key=lambda c: (c != "inner", c != "outer", c))
-    share = {c: max(1, int(budget * sum(p.colour == c for p in parts) / max(1, len(parts)))) for c in colours}
-    layouts: list[SheetLayout] = []
+    return max(1, int(budget * sum(p.colour == colour for p in parts) / max(1, len(parts))))
+
+
+def nest_colour(parts: Iterable[Part], spec: SheetSpec, colour: str, progress: Progress | None = None,
+                max_evaluations: int | None = None) -> NestResult:
+    """The sheets of one colour of ``parts`` (numbered from 0) within that colour's budget share; the
+    colours of a set are independent, so they can be nested side by side and joined by ``merge``."""
+    parts = _checked(parts, spec)
+    budget = colour_budget(parts, spec, colour, max_evaluations)
+    group = [p for p in parts if p.colour == colour]
+    report = None if progress is None else (lambda f, msg: progress(min(1.0, f), msg))
+    sheets, items, bad, ev = _nest_colour(group, spec, budget, report, colour)
+    return NestResult(tuple(sheet_layouts(sheets, items, colour, spec)), tuple(bad), ev)
+
+
+def merge(results: Iterable[NestResult]) -> NestResult:
+    """Per-colour results joined in the given order, sheets renumbered consecutively."""
+    sheets: list[SheetLayout] = []
     unplaced: list[Unplaced] = []
     spent = 0
-    for colour in colours:
-        group = [p for p in parts if p.colour == colour]
-        done = spent
+    for r in results:
+        for s in r.sheets:
+            n = len(sheets)
+            sheets.append(replace(s, index=n, placements=tuple(replace(q, sheet=n) for q in s.placements)))
+        unplaced += r.unplaced
+        spent += r.evaluations
+    return NestResult(tuple(sheets), tuple(unplaced), spent)
 
-        def report(f: float, msg: str, _c=colour, _d=done) -> None:
-            if progress:
-                progress(min(1.0, (_d + f * share[_c]) / max(1, budget)), msg)
 
-        sheets, items, bad, ev = _nest_colour(group, spec, share[colour], report if progress else None, colour)
-        spent += ev
-        unplaced += bad
-        layouts += sheet_layouts(sheets, items, colour, spec, len(layouts))
+def nest(parts: Iterable[Part], spec: SheetSpec = SheetSpec(), progress: Progress | None = None,
+         max_evaluations: int | None = None) -> NestResult:
+    """Nest parts by colour (inner sheets first) within a deterministic evaluation budget.
+
+    The budget is ``max_evaluations`` or ``spec.time_budget * EVALUATIONS_PER_SECOND`` profile
+    evaluations, so results never depend on machine speed; each colour gets a share in proportion
+    to its part count (see ``nest_colour``).
+    """
+    parts = _checked(parts, spec)
+    colours = colours_of(parts)
+    results = []
+    for k, colour in enumerate(colours):
+        def report(f: float, msg: str, _k=k) -> None:
+            progress((_k + f) / len(colours), msg)
+
+        results.append(nest_colour(parts, spec, colour, report if progress else None, max_evaluations))
+    out = merge(results)
     if progress:
-        progress(1.0, f"{len(layouts)} sheets")
-    return NestResult(tuple(layouts), tuple(unplaced), spent)
+        progress(1.0, f"{len(out.sheets)} sheets")
+    return out
