@@ -33,12 +33,20 @@ def cli(*args: str, cwd: Path) -> float:
 
 
 def occa_rebuilds(work: Path) -> list[tuple[str, float]]:
+    """Cold, no-op and sheet-edit builds with the default job count, then a cold build with --jobs 1."""
+    from occa_build.locations import default_jobs
+
     proj = work / "occa.toml"
     shutil.copy(ROOT / "projects" / "occa.toml", proj)
-    rows = [("occa: cold build", cli("build", str(proj), cwd=work))]
+    jobs = default_jobs()
+    rows = [(f"occa: cold build (default --jobs {jobs})", cli("build", str(proj), cwd=work))]
     rows.append(("occa: no-op rebuild", min(cli("build", str(proj), cwd=work) for _ in range(3))))
     proj.write_text(proj.read_text().replace("width = 1000.0", "width = 1100.0"))
     rows.append(("occa: sheet.width edit", cli("build", str(proj), cwd=work)))
+    shutil.copy(ROOT / "projects" / "occa.toml", proj)
+    rows.append(("occa: cold build, --jobs 1 (serial)",
+                 cli("build", str(proj), "--jobs", "1", "--cache", str(work / "serial-cache"),
+                     "--out", str(work / "serial-out"), cwd=work)))
     return rows
 
 
@@ -110,7 +118,8 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         rows = occa_rebuilds(Path(tmp))
     md += ["## Occa builds (CLI wall time)", "", table(["build", "seconds", "goal"], [
-        [n, f"{s:.2f}", {"occa: cold build": "< 20", "occa: no-op rebuild": "< 0.5"}.get(n, "")] for n, s in rows]), ""]
+        [n, f"{s:.2f}", "< 20" if n.startswith("occa: cold build") else "< 0.5" if n == "occa: no-op rebuild" else ""]
+        for n, s in rows]), ""]
     copies = tuple(int(c) for c in args.copies.split(","))
     stages, series = scale_series(copies)
     quads = {k: 1344 * k for k in copies}

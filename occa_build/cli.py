@@ -34,7 +34,9 @@ def _parser() -> argparse.ArgumentParser:
                        "else .occa-cache/ beside the project file)")
 
     def run_flags(p: argparse.ArgumentParser) -> None:
-        p.add_argument("--jobs", "-j", type=int, default=1, metavar="N", help="run independent tasks in N processes")
+        p.add_argument("--jobs", "-j", type=int, metavar="N",
+                       help="run independent tasks in N processes (default: $OCCA_BUILD_JOBS, else the CPUs "
+                            "available, at most 8; 1 runs them one by one in this process)")
         p.add_argument("--executor", choices=("local", "dask"), default="local",
                        help="'local' (serial, or a process pool with --jobs) or 'dask' (pip install 'occa-build[dask]')")
         p.add_argument("--scheduler", metavar="tcp://HOST:PORT",
@@ -132,6 +134,10 @@ def cmd_build(args: argparse.Namespace) -> int:
 
 def _jobs(args: argparse.Namespace) -> int:
     """Worker count for the executor; one-line errors for flags that do not go together."""
+    if args.jobs is None:
+        from occa_build.locations import default_jobs
+
+        args.jobs = default_jobs()
     if args.jobs < 1:
         raise UserError(f"--jobs: expected a positive number, got {args.jobs}")
     if args.scheduler and args.executor != "dask":

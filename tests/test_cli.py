@@ -78,7 +78,8 @@ def test_rebuild_is_all_cached_and_identical(proj):
 @pytest.mark.slow
 def test_fresh_caches_hash_seeds_and_executors_give_identical_bytes(proj, tmp_path):
     proj.write_text(FULL)
-    build(proj, "--cache", str(tmp_path / "c1"), "--out", str(tmp_path / "o1"), env={"PYTHONHASHSEED": "1"})
+    build(proj, "--cache", str(tmp_path / "c1"), "--out", str(tmp_path / "o1"), "--jobs", "1",
+          env={"PYTHONHASHSEED": "1"})
     build(proj, "--cache", str(tmp_path / "c2"), "--out", str(tmp_path / "o2"), "--jobs", "2",
           env={"PYTHONHASHSEED": "2"})
     a, b = tree_bytes(tmp_path / "o1"), tree_bytes(tmp_path / "o2")
@@ -174,6 +175,19 @@ def test_schema_graph_and_help(proj):
     assert res.returncode == 0 and "build" in res.stdout
     res = run_cli("build", str(proj), "--jobs", "0", cwd=proj.parent)
     assert res.returncode == 2 and "--jobs" in res.stderr
+    res = run_cli("build", str(proj), cwd=proj.parent, env={"OCCA_BUILD_JOBS": "two"})
+    assert res.returncode == 2 and res.stderr.strip() == "error: $OCCA_BUILD_JOBS: expected a positive number, got 'two'"
+    assert not (proj.parent / "build").exists()
+
+
+def test_default_jobs_follow_the_environment_then_the_cpus(monkeypatch):
+    from occa_build.locations import MAX_DEFAULT_JOBS, default_jobs
+
+    monkeypatch.setenv("OCCA_BUILD_JOBS", "3")
+    assert default_jobs() == 3
+    monkeypatch.delenv("OCCA_BUILD_JOBS")
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    assert default_jobs() == min(MAX_DEFAULT_JOBS, cpus)
 
 
 def test_catenoid_rings_are_exact(proj):
