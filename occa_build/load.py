@@ -197,7 +197,7 @@ def locate_error(source_name: str, source: str, data: Any, err: dict[str, Any], 
     msg_path: tuple = ()
     if err["type"] == "value_error" and (m := re.match(r"^Value error, ([a-z_]+(?:\.[a-z_]+)*): (.*)$", err["msg"])):
         msg_path = tuple(m.group(1).split("."))
-        err = {**err, "msg": m.group(2)}
+        err = {**err, "msg": f"Value error, {m.group(2)}"}  # the message as written (it may start with a name)
     if err["type"] in ("union_tag_invalid", "union_tag_not_found"):
         msg_path = ("kind",)
     path = _data_path(loc, data) + msg_path

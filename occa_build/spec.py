@@ -509,6 +509,24 @@ class Project(Section):
         return self
 
     @model_validator(mode="after")
+    def _material_on_cutter(self) -> "Project":
+        """The material exists and the cutter may cut it (no PVC on a laser without rated fume extraction),
+        checked before anything is built."""
+        from occa_build.fabrication.materials import Cutter as Machine
+        from occa_build.fabrication.materials import LaserSafetyError, MaterialError, check_safety, find_material
+
+        m, c = self.material, self.cutter
+        try:
+            material = find_material(m.name, density=m.density, thickness=m.thickness)
+        except MaterialError as exc:
+            raise ValueError(f"material.name: {exc}") from None
+        try:
+            check_safety(material, Machine(kind=c.kind, kerf=c.kerf, fume_extraction_rated=c.fume_extraction_rated))
+        except LaserSafetyError as exc:
+            raise ValueError(f"cutter.kind: {exc}") from None
+        return self
+
+    @model_validator(mode="after")
     def _budgets(self) -> "Project":
         base = self.topology.base_faces()
         if base > self.limits.max_faces:

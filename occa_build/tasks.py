@@ -336,11 +336,17 @@ def _nest_data(res: Any) -> dict:
 COLOURS = ("inner", "outer")
 
 
-def _nest_of(p: Any, fabrication: Artifact, colour: str) -> Artifact:
-    from occa_build.fabrication import nesting
-    from occa_build.fabrication.materials import prepare_parts
+NEST_READS = ("sheet", "cutter.kind", "cutter.kerf", "cutter.tool_diameter", "cutter.min_hole")
 
-    _, cutter = _material_cutter(p)
+
+def _nest_of(p: Any, fabrication: Artifact, colour: str) -> Artifact:
+    """One colour's sheets. The material is not read: the project loader has checked that the cutter
+    may cut it, and a sweep over materials then shares the nesting."""
+    from occa_build.fabrication import nesting
+    from occa_build.fabrication.materials import Cutter, prepare_parts
+
+    c = p.cutter
+    cutter = Cutter(kind=c.kind, kerf=c.kerf, tool_diameter=c.tool_diameter, min_hole=c.min_hole)
     parts = prepare_parts(_parts(fabrication), cutter)
     unknown = sorted({q.colour for q in parts} - set(COLOURS))
     if unknown:
@@ -557,7 +563,7 @@ TASKS: tuple[Task, ...] = (
                 "tags"),
          deps=("subdivided", "relaxed", "splices"), libs=("numpy", "shapely", "trimesh"),
          doc="strips, layers, rivets, tags, unrolled parts with closure tabs and splices"),
-    *(Task(f"nest_{c}", fn, version=5, reads=("sheet", "cutter", "material"), deps=("fabrication",),
+    *(Task(f"nest_{c}", fn, version=6, reads=NEST_READS, deps=("fabrication",),
            libs=("numpy", "scipy", "shapely", "opencv-contrib-python-headless"),
            doc=f"true-shape nesting of the {c} parts") for c, fn in zip(COLOURS, (nest_inner, nest_outer))),
     Task("nesting", nesting, version=6, reads=("material",), deps=tuple(f"nest_{c}" for c in COLOURS),

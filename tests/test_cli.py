@@ -139,6 +139,16 @@ def test_bad_project_exits_2_with_one_line(proj):
     assert not (proj.parent / "build").exists()
 
 
+def test_pvc_on_a_laser_stops_the_build_before_anything_is_built(proj):
+    assert 'name = "PP"' in CATENOID and 'kind = "knife"' in CATENOID
+    proj.write_text(CATENOID.replace('name = "PP"', 'name = "PVC"').replace('kind = "knife"', 'kind = "laser"'))
+    res = run_cli("build", str(proj), cwd=proj.parent)
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    (line,) = res.stderr.strip().splitlines()
+    assert line.startswith("error: catenoid.toml:") and "cutter.kind: PVC must not be laser cut" in line
+    assert not (proj.parent / "build").exists() and not (proj.parent / ".occa-cache").exists()
+
+
 def test_refuses_to_replace_a_folder_it_did_not_write(proj, tmp_path):
     precious = tmp_path / "precious"
     precious.mkdir()

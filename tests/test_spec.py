@@ -154,3 +154,14 @@ def test_bay_defaults_to_the_usable_sheet_and_may_not_exceed_it(project_file):
     msg = error_of(project_file, "[sheet]\nwidth = 600\nheight = 600\n[cutter]\nbay = [980, 1580]\n")
     assert "cutter.bay: 980 x 1580 mm parts would not fit the sheet's usable 580 x 580 mm" in msg
     assert msg.startswith("occa.toml:")
+
+
+def test_pvc_on_a_laser_is_refused_when_the_project_loads(project_file):
+    laser = GOOD + '\n[material]\nname = "PVC"\n\n[cutter]\nkind = "laser"\nkerf = 0.2\n'
+    msg = error_of(project_file, laser)
+    assert msg.startswith("occa.toml:17: cutter.kind: PVC must not be laser cut")
+    assert "hydrogen chloride" in msg and "'knife'" in msg and "PETG" in msg and "\n" not in msg
+    assert load(project_file(laser + "fume_extraction_rated = true\n")).spec.cutter.kind == "laser"
+    assert load(project_file(laser.replace('"PVC"', '"PETG"'))).spec.material.name == "PETG"
+    msg = error_of(project_file, GOOD + '\n[material]\nname = "unobtainium"\n')
+    assert msg.startswith("occa.toml:14: material.name: unknown material 'unobtainium'")

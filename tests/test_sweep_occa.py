@@ -39,6 +39,7 @@ def test_occa_sweep_is_the_same_on_the_pool_and_on_dask(tmp_path):
         ran = json.loads((out / "report.json").read_text())["run"]["tasks_ran"]
         assert ran["base_mesh"] == ran["subdivided"] == ran["relaxed"] == 1  # one geometry for all six
         assert ran["splices"] == ran["fabrication"] == 3  # one per bay, shared by both materials
+        assert ran["nest_inner"] == ran["nest_outer"] == 3  # one per sheet size: nesting reads no material
         assert ran["nesting"] == ran["cutfiles"] == ran["assembly"] == 6
     assert (pool / "summary.csv").read_bytes() == (dask / "summary.csv").read_bytes()
     assert (pool / "summary.html").read_bytes() == (dask / "summary.html").read_bytes()
