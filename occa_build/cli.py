@@ -191,6 +191,9 @@ class _progress:
         def on_event(kind: str, name: str, info: dict[str, Any]) -> None:
             if kind == "start":
                 self.bar.update(self.task, description=f"running {name}")
+            elif kind == "progress":
+                self.bar.update(self.task, description=f"running {name}: {info['message']} "
+                                                       f"({100 * info['fraction']:.0f} %)")
             elif kind == "done":
                 self.bar.advance(self.task)
         return on_event

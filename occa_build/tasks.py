@@ -342,6 +342,7 @@ NEST_READS = ("sheet", "cutter.kind", "cutter.kerf", "cutter.tool_diameter", "cu
 def _nest_of(p: Any, fabrication: Artifact, colour: str) -> Artifact:
     """One colour's sheets. The material is not read: the project loader has checked that the cutter
     may cut it, and a sweep over materials then shares the nesting."""
+    from occa_build.engine import progress
     from occa_build.fabrication import nesting
     from occa_build.fabrication.materials import Cutter, prepare_parts
 
@@ -351,7 +352,8 @@ def _nest_of(p: Any, fabrication: Artifact, colour: str) -> Artifact:
     unknown = sorted({q.colour for q in parts} - set(COLOURS))
     if unknown:
         raise AssertionError(f"parts of colour {unknown[0]!r}: nesting knows only {COLOURS}")
-    return Artifact(data=_nest_data(nesting.nest_colour(parts, _sheet_spec(p, cutter), colour)))
+    res = nesting.nest_colour(parts, _sheet_spec(p, cutter), colour, progress.current())
+    return Artifact(data=_nest_data(res))
 
 
 def nest_inner(p: Any, fabrication: Artifact) -> Artifact:

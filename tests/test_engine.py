@@ -237,6 +237,36 @@ def test_process_pool_gives_the_same_outputs(tmp_path):
     assert ran(parallel) == set(toygraph.graph().order)
 
 
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_task_progress_reaches_the_build_events_from_any_process(tmp_path, jobs):
+    from occa_build.engine.executors import make_executor
+
+    g = Graph.of([Task("geo", toygraph.geo, 1, reads=("topology.radius",)),
+                  Task("counting", toygraph.counting, 1, deps=("geo",))])
+    events: list[tuple[str, str, dict]] = []
+    pool = make_executor(jobs)
+    try:
+        result = build(g, spec(), Store(tmp_path / "p"), executor=pool, on_event=lambda *e: events.append(e))
+    finally:
+        pool.close()
+    assert ran(result) == {"geo", "counting"}
+    reports = [(name, info["fraction"], info["message"]) for kind, name, info in events if kind == "progress"]
+    assert reports == [("counting", 1 / 3, "step 1"), ("counting", 1.0, "step 3")]  # step 2: rate-limited
+    kinds = [kind for kind, name, _ in events if name == "counting"]
+    assert kinds == ["start", "progress", "progress", "done"]
+    again: list[tuple] = []
+    build(g, spec(), Store(tmp_path / "p"), on_event=lambda *e: again.append(e))
+    assert not [e for e in again if e[0] == "progress"]  # a cached task reports nothing
+
+
+def test_progress_outside_a_build_is_a_no_op():
+    from occa_build.engine import progress
+
+    progress.current()(0.5, "nobody listens")
+    with progress.running("k"):
+        progress.current()(0.5, "still nobody")
+
+
 def test_process_pool_reports_task_failure(tmp_path):
     g = Graph.of([Task("sneaky", toygraph.sneaky, 1, reads=("sheet.height",))])
     pool = PoolExecutor(2)

@@ -39,6 +39,16 @@ def slow(p: Any, geo: Artifact) -> Artifact:
     return Artifact(data={"along": p.topology.along})
 
 
+def counting(p: Any, geo: Artifact) -> Artifact:
+    """Reports three steps of progress; the middle one falls inside the rate limit."""
+    from occa_build.engine import progress
+
+    report = progress.current()
+    for k in range(3):
+        report((k + 1) / 3, f"step {k + 1}")
+    return Artifact(data={"steps": 3, "r": geo.data["r"]})
+
+
 def sneaky(p: Any) -> Artifact:
     return Artifact(data={"w": p.sheet.width})
 

@@ -43,13 +43,20 @@ class PoolExecutor:
     def __init__(self, jobs: int):
         import multiprocessing as mp
 
-        self.pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("forkserver"))
+        from occa_build.engine import progress
+
+        ctx = mp.get_context("forkserver")
+        self.reports = ctx.SimpleQueue()
+        self.pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=progress.worker_init,
+                                           initargs=(self.reports,))
+        self.drain = progress.Drain(self.reports)
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> cf.Future:
         return self.pool.submit(fn, *args)
 
     def wait_any(self, futures: list[Any]) -> list[Any]:
         done, _ = cf.wait(futures, return_when=cf.FIRST_COMPLETED)
+        self.drain.flush()
         return sorted(done, key=futures.index)
 
     def cancel(self, futures: list[Any]) -> None:
@@ -58,6 +65,7 @@ class PoolExecutor:
 
     def close(self) -> None:
         self.pool.shutdown(wait=True, cancel_futures=True)
+        self.drain.stop()
 
 
 def make_executor(jobs: int = 1, kind: str = "local", scheduler: str | None = None) -> Executor:

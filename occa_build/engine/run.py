@@ -7,6 +7,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
+from occa_build.engine import progress
 from occa_build.engine.artifact import Artifact, dumps, loads
 from occa_build.engine.executors import Executor, SerialExecutor
 from occa_build.engine.graph import Graph, SpecView, Task, action_key, manifest, read_inputs
@@ -70,7 +71,8 @@ def execute(
         t0 = time.perf_counter()
         try:
             extra = {"files": files or {}} if task.files else {}
-            artifact = task.fn(SpecView(spec, task.reads), **inputs, **extra)
+            with progress.running(key):
+                artifact = task.fn(SpecView(spec, task.reads), **inputs, **extra)
         except Exception as exc:
             raise TaskFailed(task.name, exc) from exc
         if not isinstance(artifact, Artifact):
@@ -161,6 +163,19 @@ def _label(vname: str, name: str) -> str:
 def _build_once(
     variants: dict[str, Variant], store: Store, executor: Executor, emit: Event
 ) -> dict[str, BuildResult]:
+    labels: dict[str, list[str]] = {}  # action key -> the variants' task labels waiting on it
+
+    def report(key: str, fraction: float, message: str) -> None:
+        for label in list(labels.get(key, ())):
+            emit("progress", label, {"fraction": fraction, "message": message})
+
+    with progress.listening(report):
+        return _schedule(variants, store, executor, emit, labels)
+
+
+def _schedule(
+    variants: dict[str, Variant], store: Store, executor: Executor, emit: Event, labels: dict[str, list[str]]
+) -> dict[str, BuildResult]:
     results = {v: BuildResult() for v in variants}
     pending = [(v, n) for v in variants for n in variants[v].graph.order]
     running: dict[Any, list[tuple[str, str, str, float]]] = {}
@@ -192,6 +207,7 @@ def _build_once(
                 continue
             if key in inflight:
                 running[inflight[key]].append((vname, name, key, t0))
+                labels[key] = [*labels.get(key, ()), _label(vname, name)]
                 continue
             entry, payload = _verified_hit(store, key, name in var.read)
             if entry is not None:
@@ -203,6 +219,7 @@ def _build_once(
                                                time.perf_counter() - t0, entry.seconds))
                 continue
             emit("start", _label(vname, name), {})
+            labels[key] = [_label(vname, name)]
             upstream = {d: result.records[d].output for d in task.deps}
             fut = executor.submit(execute, str(store.root), task, var.spec, key, man, upstream, files)
             inflight[key] = fut
@@ -218,6 +235,7 @@ def _build_once(
                 raise
             for i, (vname, name, key, t0) in enumerate(waiters):
                 inflight.pop(key, None)
+                labels.pop(key, None)
                 done[key] = (output, compute)
                 if i == 0:
                     results[vname].warnings.extend(warnings)
