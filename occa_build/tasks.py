@@ -352,7 +352,7 @@ def _nest_of(p: Any, fabrication: Artifact, colour: str) -> Artifact:
     unknown = sorted({q.colour for q in parts} - set(COLOURS))
     if unknown:
         raise AssertionError(f"parts of colour {unknown[0]!r}: nesting knows only {COLOURS}")
-    res = nesting.nest_colour(parts, _sheet_spec(p, cutter), colour, progress.current())
+    res = nesting.nest_colour(parts, _sheet_spec(p, cutter), colour, progress.current(), label="")
     return Artifact(data=_nest_data(res))
 
 

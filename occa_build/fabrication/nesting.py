@@ -376,6 +376,10 @@ def _cost(sheets: list[list[Slot]], items: list[_Item]) -> tuple[int, float]:
     return len(sheets), -float(np.sum(fills ** 2)) / max(1.0, float(np.sum(fills)) ** 2)
 
 
+def _sheets(n: int) -> str:
+    return f"{n} sheet" if n == 1 else f"{n} sheets"
+
+
 def _nest_colour(parts: Sequence[Part], spec: SheetSpec, budget: int, progress: Progress | None,
                  label: str) -> tuple[list[list[Slot]], list[_Item], list[Unplaced], int]:
     """Best packing of one colour within an evaluation budget: a raster first-fit pass when the budget
@@ -386,7 +390,7 @@ def _nest_colour(parts: Sequence[Part], spec: SheetSpec, budget: int, progress: 
         return [], items, bad, 0
     rng = np.random.default_rng(20230)
     raster, spent = _raster(items, spec, u_axis, budget, None if progress is None else
-                            lambda used, n: progress(min(1.0, used / budget), f"{label}: raster, {n} sheets"))
+                            lambda used, n: progress(min(1.0, used / budget), f"{label}raster pass, {_sheets(n)} filled"))
     best = None
     candidates = [(o, w) for w in (1.0, 2.0, 4.0) for o in _orders(items)]
     tried = 0
@@ -398,7 +402,7 @@ def _nest_colour(parts: Sequence[Part], spec: SheetSpec, budget: int, progress: 
         if best is None or cost < best[0]:
             best = (cost, sheets, order, weight)
         if progress:
-            progress(min(1.0, spent / budget), f"{label}: {len(best[1])} sheets")
+            progress(min(1.0, spent / budget), f"{label}skyline search, best {_sheets(len(best[1]))}")
         if spent >= budget and tried >= 1:
             break
     usable = (spec.width - 2 * spec.margin) * (spec.height - 2 * spec.margin)
@@ -420,7 +424,7 @@ def _nest_colour(parts: Sequence[Part], spec: SheetSpec, budget: int, progress: 
         if cost < cost0:
             best = (cost, sheets, order, weight)
         if progress:
-            progress(min(1.0, spent / budget), f"{label}: {len(best[1])} sheets")
+            progress(min(1.0, spent / budget), f"{label}skyline search, best {_sheets(len(best[1]))}")
     slots = _slots(best[1])
     if raster is not None and _cost(raster, items) < _cost(slots, items):
         slots = raster
@@ -459,14 +463,15 @@ def colour_budget(parts: Sequence[Part], spec: SheetSpec, colour: str, max_evalu
 
 
 def nest_colour(parts: Iterable[Part], spec: SheetSpec, colour: str, progress: Progress | None = None,
-                max_evaluations: int | None = None) -> NestResult:
+                max_evaluations: int | None = None, label: str | None = None) -> NestResult:
     """The sheets of one colour of ``parts`` (numbered from 0) within that colour's budget share; the
-    colours of a set are independent, so they can be nested side by side and joined by ``merge``."""
+    colours of a set are independent, so they can be nested side by side and joined by ``merge``.
+    Progress messages start with ``label`` (default: the colour and a colon)."""
     parts = _checked(parts, spec)
     budget = colour_budget(parts, spec, colour, max_evaluations)
     group = [p for p in parts if p.colour == colour]
     report = None if progress is None else (lambda f, msg: progress(min(1.0, f), msg))
-    sheets, items, bad, ev = _nest_colour(group, spec, budget, report, colour)
+    sheets, items, bad, ev = _nest_colour(group, spec, budget, report, f"{colour}: " if label is None else label)
     return NestResult(tuple(sheet_layouts(sheets, items, colour, spec)), tuple(bad), ev)
 
 

@@ -154,5 +154,5 @@ def test_progress_follows_the_raster_pass_and_never_goes_back():
     seen = []
     nest(bent_strips(12), SheetSpec(rotation="free", time_budget=1.0), progress=lambda f, msg: seen.append((f, msg)))
     fracs = [f for f, _ in seen]
-    assert any("raster, 1 sheets" in m for _, m in seen)
+    assert any(m == "outer: raster pass, 1 sheet filled" for _, m in seen), seen[:3]
     assert fracs[-1] == 1.0 and all(b >= a - 1e-12 for a, b in zip(fracs, fracs[1:]))
