@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import subprocess
@@ -265,6 +264,28 @@ def test_progress_outside_a_build_is_a_no_op():
     progress.current()(0.5, "nobody listens")
     with progress.running("k"):
         progress.current()(0.5, "still nobody")
+
+
+def test_a_writer_stuck_holding_the_report_pipe_blocks_nobody():
+    import multiprocessing as mp
+
+    from occa_build.engine import progress
+
+    pipe = progress.ReportPipe(mp.get_context("forkserver"), timeout=0.05)
+    drain = progress.Drain(pipe)
+    got: list[tuple] = []
+    with progress.listening(lambda *r: got.append(r)):
+        assert pipe.put(("k", 0.5, "half"))
+        drain.flush()
+        assert got == [("k", 0.5, "half")]
+        pipe.lock.acquire()  # as if a worker died in the middle of a write
+        t0 = time.perf_counter()
+        assert not pipe.put(("k", 1.0, "lost"))
+        drain.flush()
+        assert time.perf_counter() - t0 < 1.0 and got == [("k", 0.5, "half")]
+        pipe.lock.release()
+    drain.stop()
+    assert not drain.thread.is_alive()
 
 
 def test_process_pool_reports_task_failure(tmp_path):

@@ -46,7 +46,7 @@ class PoolExecutor:
         from occa_build.engine import progress
 
         ctx = mp.get_context("forkserver")
-        self.reports = ctx.SimpleQueue()
+        self.reports = progress.ReportPipe(ctx)
         self.pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=progress.worker_init,
                                            initargs=(self.reports,))
         self.drain = progress.Drain(self.reports)

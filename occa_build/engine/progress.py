@@ -72,21 +72,49 @@ def forward(key: str, fraction: float, message: str) -> None:
         sink(key, fraction, message)
 
 
-def worker_init(queue: Any) -> None:
-    """Pool worker initializer: this process's reports go into ``queue``."""
+class ReportPipe:
+    """Reports from pool workers to the parent: one pipe, one writer lock. Every write waits at most
+    ``timeout`` for the lock and is dropped otherwise, so a worker that dies mid-write can hold up
+    nobody's build."""
+
+    def __init__(self, ctx: Any, timeout: float = 1.0) -> None:
+        self.reader, self.writer = ctx.Pipe(duplex=False)
+        self.lock = ctx.Lock()
+        self.timeout = timeout
+
+    def put(self, item: Any) -> bool:
+        if not self.lock.acquire(True, self.timeout):
+            return False
+        try:
+            self.writer.send(item)
+        finally:
+            self.lock.release()
+        return True
+
+    def get(self) -> Any:
+        return self.reader.recv()
+
+
+def worker_init(pipe: ReportPipe) -> None:
+    """Pool worker initializer: this process's reports go into ``pipe``."""
     global _sink
-    _sink = lambda key, fraction, message: queue.put((key, fraction, message))  # noqa: E731
+
+    def sink(key: str, fraction: float, message: str) -> None:
+        pipe.put((key, fraction, message))
+
+    _sink = sink
 
 
 class Drain:
-    """Forwards the reports that pool workers queue, on a daemon thread. ``flush()`` returns once
-    every report queued before it has been forwarded: a worker's reports are in the pipe before
-    its result, so flushing after a task finishes keeps its reports ahead of its end."""
+    """Forwards the reports that pool workers send, on a daemon thread. ``flush()`` returns once
+    every report sent before it has been forwarded: a worker's reports are in the pipe before its
+    result, so flushing after a task finishes keeps its reports ahead of its end. Forwarded
+    reports reach the sink on this helper thread."""
 
-    _FLUSH = "\x00flush"
+    _FLUSH = "flush"
 
-    def __init__(self, queue: Any) -> None:
-        self.queue = queue
+    def __init__(self, pipe: ReportPipe) -> None:
+        self.pipe = pipe
         self._flushed = threading.Event()
         self._lock = threading.Lock()
         self.thread = threading.Thread(target=self._run, name="occa-build-progress", daemon=True)
@@ -94,7 +122,10 @@ class Drain:
 
     def _run(self) -> None:
         while True:
-            item = self.queue.get()
+            try:
+                item = self.pipe.get()
+            except (EOFError, OSError):
+                return
             if item is None:
                 return
             if item == self._FLUSH:
@@ -106,11 +137,13 @@ class Drain:
                 pass
 
     def flush(self, timeout: float = 5.0) -> None:
+        if not self.thread.is_alive():
+            return
         with self._lock:
             self._flushed.clear()
-            self.queue.put(self._FLUSH)
-            self._flushed.wait(timeout)
+            if self.pipe.put(self._FLUSH):
+                self._flushed.wait(timeout)
 
     def stop(self) -> None:
-        self.queue.put(None)
-        self.thread.join(timeout=5)
+        if self.thread.is_alive() and self.pipe.put(None):
+            self.thread.join(timeout=5)
