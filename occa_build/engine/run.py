@@ -122,7 +122,10 @@ def build_variants(
     on_event: Event | None = None,
     attempts: int = 3,
 ) -> dict[str, BuildResult]:
-    """Build several variants as one union graph: a task whose key two variants share runs once."""
+    """Build several variants as one union graph: a task whose key two variants share runs once.
+
+    ``on_event(kind, label, info)`` gets "start", "progress" and "done"; progress that pool
+    workers report arrives on a helper thread, ahead of its task's "done"."""
     executor = executor or SerialExecutor()
     emit = on_event or (lambda *a: None)
     with store.shared():
