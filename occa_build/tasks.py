@@ -306,11 +306,18 @@ def _parts(fabrication: Artifact) -> list[Any]:
     return unpack_parts(fabrication.arrays, fabrication.data)
 
 
-def _material_cutter(p: Any) -> tuple[Any, Any]:
-    from occa_build.fabrication.materials import Cutter, check_safety, find_material
+def _material(p: Any) -> Any:
+    from occa_build.fabrication.materials import find_material
 
-    m, c = p.material, p.cutter
-    material = find_material(m.name, density=m.density, thickness=m.thickness)
+    m = p.material
+    return find_material(m.name, density=m.density, thickness=m.thickness)
+
+
+def _material_cutter(p: Any) -> tuple[Any, Any]:
+    from occa_build.fabrication.materials import Cutter, check_safety
+
+    c = p.cutter
+    material = _material(p)
     cutter = Cutter(kind=c.kind, kerf=c.kerf, tool_diameter=c.tool_diameter, min_hole=c.min_hole,
                     cut_speed=c.cut_speed, engrave_speed=c.engrave_speed,
                     fume_extraction_rated=c.fume_extraction_rated)
@@ -371,11 +378,9 @@ def nesting(p: Any, nest_inner: Artifact, nest_outer: Artifact) -> Artifact:
     from dataclasses import asdict
 
     from occa_build.fabrication import machine
-    from occa_build.fabrication.materials import find_material
     from occa_build.fabrication.nesting import merge
 
-    m = p.material
-    material = find_material(m.name, density=m.density, thickness=m.thickness)
+    material = _material(p)
     res = merge(_nest_result(c) for c in (nest_inner, nest_outer))
     use = machine.material_use(res, material, p.material.thickness)
     report = {
