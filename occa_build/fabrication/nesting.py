@@ -470,8 +470,7 @@ def nest_colour(parts: Iterable[Part], spec: SheetSpec, colour: str, progress: P
     parts = _checked(parts, spec)
     budget = colour_budget(parts, spec, colour, max_evaluations)
     group = [p for p in parts if p.colour == colour]
-    report = None if progress is None else (lambda f, msg: progress(min(1.0, f), msg))
-    sheets, items, bad, ev = _nest_colour(group, spec, budget, report, f"{colour}: " if label is None else label)
+    sheets, items, bad, ev = _nest_colour(group, spec, budget, progress, f"{colour}: " if label is None else label)
     return NestResult(tuple(sheet_layouts(sheets, items, colour, spec)), tuple(bad), ev)
 
 
