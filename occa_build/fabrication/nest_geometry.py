@@ -7,6 +7,8 @@ from functools import cached_property
 
 import numpy as np
 
+BLOCK = 64  # profile columns per block in the skyline's lower bound of a part's offset
+
 
 def rotation_matrix(degrees: float) -> np.ndarray:
     """2x2 counter-clockwise rotation."""
@@ -67,6 +69,22 @@ class Profile:
     @cached_property
     def low_max(self) -> float:
         return float(self.low.max())
+
+    @cached_property
+    def low_mean(self) -> float:
+        return float(self.low.mean())
+
+    @cached_property
+    def blocks(self) -> tuple[int, np.ndarray, np.ndarray]:
+        """Blocks of ``BLOCK`` columns covering ``low`` (the last one flush with its end, so it may
+        overlap; one block of all columns when there are fewer): the width, each block's first
+        column and the maximum of ``low`` over it."""
+        n = len(self.low)
+        width = min(BLOCK, n)
+        starts = np.arange(0, n - width + 1, width)
+        if starts[-1] != n - width:
+            starts = np.append(starts, n - width)
+        return width, starts, np.lib.stride_tricks.sliding_window_view(self.low, width)[starts].max(axis=1)
 
 
 def column_bounds(ring: np.ndarray, u_axis: int, origin: float, dx: float, n: int) -> tuple[np.ndarray, np.ndarray]:

@@ -5,12 +5,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
+from numpy.lib.stride_tricks import as_strided
 
 from occa_build.fabrication.nest_geometry import Profile
 
 
-SUBSAMPLE = 8  # profile columns per sample in the lower bound of a column's offset
 BATCH = 32  # columns whose exact offset is computed at a time
 
 
@@ -44,6 +43,7 @@ class SkylineSheet:
     def __post_init__(self) -> None:
         self.sky = np.full(self.columns, self.v_floor)
         self._levels: list[np.ndarray] | None = None
+        self._views: dict[int, np.ndarray] = {}
 
     def _window_max(self, nb: int) -> np.ndarray:
         """Max of the skyline over every window of ``nb`` columns, O(columns) from a sparse table."""
@@ -82,36 +82,65 @@ class SkylineSheet:
                 best = spot
         return best
 
+    def _windows(self, nb: int) -> np.ndarray:
+        """Every window of ``nb`` skyline columns, one per row: a view of ``sky``, so it stays
+        current as parts are placed."""
+        win = self._views.get(nb)
+        if win is None:
+            s = self.sky.strides[0]
+            win = self._views[nb] = as_strided(self.sky, (self.columns - nb + 1, nb), (s, s), writeable=False)
+        return win
+
+    def _lower(self, prof: Profile, lo_k: int, hi_k: int, floor: float) -> np.ndarray:
+        """A lower bound of the v offset at columns ``lo_k..hi_k``: over each block of profile
+        columns (``Profile.blocks``), the skyline's maximum less the profile's (a part's offset is at least
+        ``sky[k + j] - low[j]`` for every column j)."""
+        width, starts, tops_low = prof.blocks
+        tops = self._window_max(width)
+        n, s = hi_k + 1 - lo_k, tops.strides[0]
+        regular = len(starts) - int(len(starts) > 1 and int(starts[-1]) % width != 0)
+        view = np.ndarray((regular, n), tops.dtype, tops, lo_k * s, (width * s, s))
+        lower = np.maximum((view - tops_low[:regular, None]).max(axis=0), floor)
+        for start, top in zip(starts[regular:].tolist(), tops_low[regular:].tolist()):
+            np.maximum(lower, tops[lo_k + start:hi_k + 1 + start] - top, out=lower)
+        return lower
+
     def _best_spot(self, csum: np.ndarray, prof: Profile, nb: int, nk: int) -> Spot | None:
         """Best position of one profile: the argmin over every column of the score, found by
-        bounding each column's offset from every ``SUBSAMPLE``-th profile column, then computing
-        exact offsets only for the columns whose bound could still win (same result as computing all)."""
+        bounding each column's offset block by block (``_lower``), then computing exact offsets
+        in order of the bound only for the columns whose bound could still win (same result as
+        computing all)."""
         floor = self.v_floor + self.gap_pad - prof.v_low
-        lo_k = int(np.ceil((self.u_min - self.u_origin - prof.u_raw_lo) / self.dx - 1e-9))
-        hi_k = int(np.floor((self.u_max - self.u_origin - prof.u_raw_hi) / self.dx + 1e-9))
-        ks = np.arange(nk)
-        win = sliding_window_view(self.sky, nb)
-        lower = np.maximum((win[:, ::SUBSAMPLE] - prof.low[::SUBSAMPLE]).max(axis=1), floor)
-        ok = (lower + prof.v_high <= self.v_limit + 1e-9) & (ks >= lo_k) & (ks <= hi_k)
+        lo_k = max(0, int(np.ceil((self.u_min - self.u_origin - prof.u_raw_lo) / self.dx - 1e-9)))
+        hi_k = min(nk - 1, int(np.floor((self.u_max - self.u_origin - prof.u_raw_hi) / self.dx + 1e-9)))
+        if lo_k > hi_k:
+            return None
+        lower = self._lower(prof, lo_k, hi_k, floor)
+        ok = lower + prof.v_high <= self.v_limit + 1e-9
         if not ok.any():
             return None
+        ks, lower = np.flatnonzero(ok) + lo_k, lower[ok]
         mean_sky = (csum[nb:] - csum[:-nb]) / nb
-        lmean = prof.low.mean()
+        lmean = prof.low_mean
         w = self.gap_weight
-        bound = np.where(ok, mean_sky + w * (lower + lmean - mean_sky), np.inf)
-        order = np.lexsort((ks, bound))
-        order = order[np.isfinite(bound[order])]
+        bound = mean_sky[ks] + w * (lower + lmean - mean_sky[ks])
+        rank = np.argsort(bound, kind="stable")
+        bound, order = bound[rank], ks[rank]
+        win = self._windows(nb)
         best_score, best_k, best_v = np.inf, -1, 0.0
         for start in range(0, len(order), BATCH):
             chunk = order[start:start + BATCH]
-            if bound[chunk[0]] > best_score:
+            if bound[start] > best_score:
                 break
             voff = np.maximum((win[chunk] - prof.low).max(axis=1), floor)
             score = mean_sky[chunk] + w * (voff + lmean - mean_sky[chunk])
-            score = np.where(voff + prof.v_high <= self.v_limit + 1e-9, score, np.inf)
-            for k, sc, v in zip(chunk.tolist(), score.tolist(), voff.tolist()):
-                if sc < best_score or (sc == best_score and k < best_k):
-                    best_score, best_k, best_v = sc, k, v
+            score[voff + prof.v_high > self.v_limit + 1e-9] = np.inf
+            m = float(score.min())
+            if m <= best_score:
+                at = score == m
+                k = int(chunk[at].min())
+                if m < best_score or k < best_k:
+                    best_score, best_k, best_v = m, k, float(voff[at][np.argmin(chunk[at])])
         if best_k < 0:
             return None
         return Spot(float(best_score), prof, best_k, float(best_v))

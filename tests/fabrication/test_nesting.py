@@ -178,3 +178,52 @@ def test_mirror_images_are_not_congruent():
     parts = _copies(small_set(seed=11, n=10), 4, mirror=True)
     spec = SheetSpec(spacing=5.0)
     check_layout(parts, nest(parts, spec, max_evaluations=3000), spec)
+
+
+def _brute_spot(sheet, prof):
+    """Every column's exact offset and score, as the skyline defines them, and the first best."""
+    nb = len(prof.low)
+    floor = sheet.v_floor + sheet.gap_pad - prof.v_low
+    best = None
+    for k in range(sheet.columns - nb + 1):
+        u_lo = sheet.u_origin + k * sheet.dx + prof.u_raw_lo
+        u_hi = sheet.u_origin + k * sheet.dx + prof.u_raw_hi
+        if u_lo < sheet.u_min - 1e-6 or u_hi > sheet.u_max + 1e-6:
+            continue
+        win = sheet.sky[k:k + nb]
+        voff = max(float(np.max(win - prof.low)), floor)
+        if voff + prof.v_high > sheet.v_limit + 1e-9:
+            continue
+        score = win.mean() + sheet.gap_weight * (voff + prof.low.mean() - win.mean())
+        if best is None or score < best[0] - 1e-9:
+            best = (score, k, voff)
+    return best
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_skyline_search_finds_the_full_scans_best_column(seed):
+    """The bounded search (block lower bounds, exact offsets in bound order) returns the same column
+    and offset as scoring every column, on rugged skylines and profiles of every width class."""
+    from occa_build.fabrication.nest_geometry import Profile
+    from occa_build.fabrication.nest_skyline import SkylineSheet
+
+    rng = np.random.default_rng(seed)
+    sheet = SkylineSheet(700, 1.0, 0.0, 0.0, 900.0, 1, u_min=5.0, u_max=690.0, gap_pad=2.0)
+    sheet.sky[:] = np.cumsum(rng.normal(0, 6, 700)).clip(-100, None) + 300 + 200 * (seed % 2)
+    for nb in (17, 64, 100, 333, 650):
+        low = np.cumsum(rng.normal(0, 3, nb))
+        high = low + rng.uniform(5, 60, nb)
+        prof = Profile(0.0, 0.0, low, high, float(low.min()), float(high.max()), float(nb),
+                       float(high.max() - low.min()), 0.5, nb - 0.5)
+        lower = sheet._lower(prof, 0, sheet.columns - nb, -np.inf)
+        exact = np.array([np.max(sheet.sky[k:k + nb] - low) for k in range(sheet.columns - nb + 1)])
+        assert np.all(lower <= exact + 1e-9), "the block bound must never exceed the exact offset"
+        csum = np.concatenate([[0.0], np.cumsum(sheet.sky)])
+        spot = sheet._best_spot(csum, prof, nb, sheet.columns - nb + 1)
+        brute = _brute_spot(sheet, prof)
+        if brute is None:
+            assert spot is None
+        else:
+            assert spot is not None and spot.column == brute[1]
+            assert spot.v_offset == pytest.approx(brute[2], abs=1e-9)
+            assert spot.score == pytest.approx(brute[0], abs=1e-6)
