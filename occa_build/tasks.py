@@ -497,28 +497,59 @@ def assembly(p: Any, subdivided: Artifact, relaxed: Artifact, fabrication: Artif
     return Artifact(data=data, report=report)
 
 
-def guide(p: Any, subdivided: Artifact, relaxed: Artifact, fabrication: Artifact, nesting: Artifact,
-          assembly: Artifact) -> Artifact:
-    """guide/guide.html and guide/guide.pdf: the crew's printed manual."""
+def _blob(payload: bytes) -> Any:
+    """Bytes that pass between tasks without landing in the build folder."""
+    import numpy as np
+
+    return np.frombuffer(payload, np.uint8)
+
+
+def guide_main(p: Any, subdivided: Artifact, relaxed: Artifact, fabrication: Artifact, assembly: Artifact) -> Artifact:
+    """The guide's main part, cover to suspension, which needs no sheets: its PDF and its HTML."""
     from occa_build import __version__
-    from occa_build.assembly import BomRow, GuideInfo, guide_html, guide_pdf
-    from occa_build.assembly import records
-    from occa_build.fabrication import machine
-    from occa_build.fabrication.nesting import placed_parts
-    from occa_build.fabrication.previews import sheet_thumbnail_svg
+    from occa_build.assembly import GuideInfo, records
+    from occa_build.assembly.guide import main_documents
 
     if not p.outputs.guide_formats:
         return Artifact()
-    kit = _kit(p, subdivided, relaxed, fabrication)
-    grouping = records.grouping_from(assembly.data["grouping"])
-    order = records.plan_from(assembly.data["plan"])
-    hanging = records.suspension_from(assembly.data["suspension"])
     m, pr = p.material, p.project
     info = GuideInfo(name=pr.name, title=pr.title, author=pr.author, paper=p.assembly.paper,
                      spares=p.rivets.spares, rivet_diameter=p.rivets.diameter, thickness=m.thickness,
                      material=m.name, inner_colour=m.inner_colour, outer_colour=m.outer_colour,
                      version=f"occa-build {__version__}",
                      prep_rivets=int((fabrication.arrays["rivets.kind"] != 0).sum()))
+    main, opening = main_documents(_kit(p, subdivided, relaxed, fabrication),
+                                   records.grouping_from(assembly.data["grouping"]),
+                                   records.plan_from(assembly.data["plan"]),
+                                   records.suspension_from(assembly.data["suspension"]), info)
+    return _guide_part(p, main, opening)
+
+
+def _guide_part(p: Any, document: bytes, html: bytes, *more: bytes) -> Artifact:
+    """One part of the guide: the HTML it adds to the guide's HTML file, and its PDFs when wanted."""
+    from occa_build.assembly.guide import guide_pdf
+
+    arrays, labels = {"html": _blob(html)}, []
+    if "pdf" in p.outputs.guide_formats:
+        for k, doc in enumerate((document, *more)):
+            pdf, pages = guide_pdf(doc, 0)
+            arrays[f"pdf{k}"] = _blob(pdf)
+            labels.append(list(pages))
+    return Artifact(data={"labels": labels}, arrays=arrays)
+
+
+def guide_appendix(p: Any, fabrication: Artifact, nesting: Artifact, assembly: Artifact) -> Artifact:
+    """The guide's appendices, which need the sheets: A the bill of materials, B the sheet thumbnails."""
+    from occa_build.assembly import BomRow, GuideInfo, records
+    from occa_build.assembly.guide import appendix_documents
+    from occa_build.fabrication import machine
+    from occa_build.fabrication.nesting import placed_parts
+    from occa_build.fabrication.previews import sheet_thumbnail_svg
+
+    if not p.outputs.guide_formats:
+        return Artifact()
+    pr = p.project
+    info = GuideInfo(name=pr.name, title=pr.title, author=pr.author, paper=p.assembly.paper)
     res = _nest_result(nesting)
     placed = {q.part_id: q.sheet + 1 for q in res.placements}
     parts = _parts(fabrication)
@@ -526,15 +557,29 @@ def guide(p: Any, subdivided: Artifact, relaxed: Artifact, fabrication: Artifact
            for q in parts]
     on_sheet = placed_parts(parts, res)
     sheets = [sheet_thumbnail_svg(s.width, s.height, s.colour, on_sheet[s.index]) for s in res.sheets]
-    html = guide_html(kit, grouping, order, hanging, info, bom, sheets)
+    grouping = records.grouping_from(assembly.data["grouping"])
+    bom_doc, sheets_doc, closing = appendix_documents(grouping, info, bom, sheets)
+    return _guide_part(p, bom_doc, closing, sheets_doc)
+
+
+def guide(p: Any, guide_main: Artifact, guide_appendix: Artifact) -> Artifact:
+    """guide/guide.html and guide/guide.pdf: the crew's printed manual, its parts joined."""
+    from occa_build.assembly.guide import PREFIX, assemble
+
+    if not p.outputs.guide_formats:
+        return Artifact()
+    html = guide_main.arrays["html"].tobytes() + guide_appendix.arrays["html"].tobytes()
     files = {}
     if "html" in p.outputs.guide_formats:
         files["guide/guide.html"] = html
     report = {"guide": {"paper": p.assembly.paper}}
     if "pdf" in p.outputs.guide_formats:
-        pdf, pages = guide_pdf(html, 0)
-        files["guide/guide.pdf"] = pdf
-        report["guide"]["pages"] = len(pages)
+        parts = [(guide_main.arrays["pdf0"].tobytes(), tuple(guide_main.data["labels"][0]), PREFIX["main"])]
+        parts += [(guide_appendix.arrays[f"pdf{k}"].tobytes(), tuple(guide_appendix.data["labels"][k]), PREFIX[name])
+                  for k, name in enumerate(("bom", "sheets"))]
+        book = assemble(html, parts)
+        files["guide/guide.pdf"] = book.pdf
+        report["guide"]["pages"] = len(book.pages)
     return Artifact(files=files, report=report)
 
 
@@ -583,12 +628,18 @@ TASKS: tuple[Task, ...] = (
                 "material.density", "material.thickness"),
          deps=("subdivided", "relaxed", "fabrication"), libs=("numpy", "scipy", "networkx"),
          doc="pre-assembly groups, assembly order, hanging points"),
-    Task("guide", guide, version=6,
-         reads=("project", "assembly.paper", "rivets.spares", "rivets.diameter", "material",
-                "outputs.guide_formats"),
-         deps=("subdivided", "relaxed", "fabrication", "nesting", "assembly"),
+    Task("guide_main", guide_main, version=1,
+         reads=("project", "assembly.paper", "rivets.spares", "rivets.diameter", "material", "outputs.guide_formats"),
+         deps=("subdivided", "relaxed", "fabrication", "assembly"),
          libs=("numpy", "jinja2", "weasyprint", "pydyf", "fonttools", "shapely"),
-         doc="printable assembly guide (HTML + PDF)"),
+         doc="the assembly guide's main part, cover to suspension (HTML + PDF)"),
+    Task("guide_appendix", guide_appendix, version=1, reads=("project", "assembly.paper", "outputs.guide_formats"),
+         deps=("fabrication", "nesting", "assembly"),
+         libs=("numpy", "jinja2", "weasyprint", "pydyf", "fonttools", "shapely"),
+         doc="the assembly guide's appendices: bill of materials and cut sheets (HTML + PDF)"),
+    Task("guide", guide, version=7, reads=("assembly.paper", "outputs.guide_formats"),
+         deps=("guide_main", "guide_appendix"), libs=("numpy", "pypdf"),
+         doc="printable assembly guide (HTML + PDF): its parts joined, pages numbered 1.., A-1.., B-1.."),
     Task("bom", bom, version=2, deps=("fabrication", "nesting", "assembly"), libs=("shapely",),
          doc="bill of materials (bom.csv)"),
 )

@@ -92,6 +92,7 @@ def test_sheet_size_change_reruns_only_nesting_and_what_follows(tmp_path):
     nests = {"nest_inner", "nest_outer"}
     assert nests | {"nesting", "cutfiles"} <= ran
     assert ran <= nests | g.dependants("nest_inner") | g.dependants("nest_outer")  # parts: cut to the bay
+    assert "guide_main" not in ran and {"guide_appendix", "guide"} <= ran  # the sheets are in the appendix
     # a smaller bay (on a smaller sheet) splits the rings: then the parts must change
     small = spec.model_copy(update={"sheet": spec.sheet.model_copy(update={"width": 500.0, "height": 500.0}),
                                     "cutter": spec.cutter.model_copy(update={"bay": (480.0, 480.0)})})

@@ -58,11 +58,15 @@ def _group_name(g: int) -> str:
     return f"G{g + 1}"
 
 
-def _bom(kit: Kit, grouping: Grouping, bom: tuple[BomRow, ...] | None) -> list[dict[str, Any]]:
-    if bom is not None and any(not 0 <= b.strip < kit.n_strips for b in bom):
+def default_bom(kit: Kit) -> tuple[BomRow, ...]:
+    """One bill-of-materials row per strip, on no sheet (a guide without nesting)."""
+    return tuple(BomRow(kit.tags[i], i, kit.colours[i], float(kit.length[i]), int(kit.holes[i]))
+                 for i in range(kit.n_strips))
+
+
+def _bom(grouping: Grouping, rows: tuple[BomRow, ...]) -> list[dict[str, Any]]:
+    if any(not 0 <= b.strip < len(grouping.strip_group) for b in rows):
         raise KitError("a bill-of-materials row names a strip index out of range")
-    rows = bom if bom is not None else tuple(
-        BomRow(kit.tags[i], i, kit.colours[i], float(kit.length[i]), int(kit.holes[i])) for i in range(kit.n_strips))
     return [{"part": r.part, "colour": r.colour, "group": _group_name(int(grouping.strip_group[r.strip])),
              "length": f"{r.length:.0f}", "holes": int(r.holes), "sheet": r.sheet or "—"} for r in rows]
 
@@ -179,9 +183,8 @@ def _showcase_rivet(kit: Kit, sc: dg.Scene) -> int:
 
 
 def guide_context(kit: Kit, grouping: Grouping, plan: Plan, suspension: Suspension | None, info: GuideInfo,
-                  content: tuple[float, float], bom: tuple[BomRow, ...] | None = None,
-                  sheets: tuple[bytes, ...] = ()) -> dict[str, Any]:
-    """Template variables for ``guide.html.j2``."""
+                  content: tuple[float, float]) -> dict[str, Any]:
+    """Template variables for the main part of ``guide.html.j2`` (everything but the appendices)."""
     w, h = content
     sc = dg.scene(kit)
     names = _Names(kit)
@@ -213,12 +216,21 @@ def guide_context(kit: Kit, grouping: Grouping, plan: Plan, suspension: Suspensi
         "map": [dg.group_map(kit, sc, grouping.strip_group, MAIN_VIEW, (w, 0.34 * h), "Groups seen from above"),
                 dg.group_map(kit, sc, grouping.strip_group, BELOW_VIEW, (w, 0.3 * h), "Groups seen from below")],
         "box": " × ".join(f"{b:.0f}" for b in grouping.box),
-        "bom": _bom(kit, grouping, bom),
         "crossing": crossing,
         "groups": groups,
         "joins": _joins(kit, sc, grouping, plan, names, content),
         "first_group": plan.first_group + 1,
         "suspension": _suspension(kit, sc, suspension, names, content),
+    }
+
+
+def appendix_context(grouping: Grouping, info: GuideInfo, bom: tuple[BomRow, ...],
+                     sheets: tuple[bytes, ...] = ()) -> dict[str, Any]:
+    """Template variables for the appendices: the bill of materials and the sheet thumbnails (SVG)."""
+    return {
+        "info": info,
+        "title": info.title or info.name,
+        "bom": _bom(grouping, bom),
         "sheets": [{"n": i + 1, "uri": "data:image/svg+xml;base64," + base64.b64encode(s).decode("ascii")}
                    for i, s in enumerate(sheets)],
     }

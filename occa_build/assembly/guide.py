@@ -1,14 +1,19 @@
 """The printable assembly guide: jinja2 templates -> HTML, WeasyPrint -> PDF, both as bytes.
 
+The PDF is three documents joined with pypdf: the main part (cover to suspension, pages 1..n),
+appendix A (bill of materials, A-1..) and appendix B (cut sheets, B-1..). Only the appendices
+need the nested sheets, so the main part renders while the parts are nested, and a new sheet
+size re-renders only the appendices.
+
 Same inputs give the same bytes: no clocks, no paths, fonts subset under a fixed
-SOURCE_DATE_EPOCH, PDF dates from ``GuideInfo.epoch`` and the file identifier from the HTML
-hash. External resources are refused (only ``data:`` URIs load), so sheet SVGs cannot pull
-in local files.
+SOURCE_DATE_EPOCH, PDF dates from ``GuideInfo.epoch``, no random file identifier. External
+resources are refused (only ``data:`` URIs load), so sheet SVGs cannot pull in local files.
 """
 
 from __future__ import annotations
 
 import hashlib
+import io
 import os
 import re
 import threading
@@ -21,7 +26,7 @@ from importlib import resources
 import jinja2
 from markupsafe import Markup
 
-from occa_build.assembly.context import guide_context
+from occa_build.assembly.context import appendix_context, default_bom, guide_context
 from occa_build.assembly.groups import Grouping
 from occa_build.assembly.kit import BomRow, Kit
 from occa_build.assembly.sequence import Plan
@@ -80,18 +85,51 @@ def _environment() -> jinja2.Environment:
                               keep_trailing_newline=True)
 
 
+PARTS = ("main", "bom", "sheets")
+PREFIX = {"main": "", "bom": "A-", "sheets": "B-"}  # page numbers of each part: 7, A-2, B-1
+
+
+def css_string(text: str) -> str:
+    """``text`` as a CSS string literal: every character but letters, digits and spaces escaped."""
+    return '"' + "".join(c if c.isascii() and (c.isalnum() or c == " ") else f"\\{ord(c):x} " for c in text) + '"'
+
+
+def _render(ctx: dict, paper: str, parts: Sequence[str], head: bool = True, foot: bool = True,
+            links: bool = False) -> bytes:
+    """The sections of ``parts``, framed as a whole document by ``head`` and ``foot``. A part alone
+    numbers its pages with its prefix; appendix entries in the contents link only with ``links``
+    (a part rendered alone has no appendix to link to)."""
+    env = _environment()
+    css = Markup(env.get_template("guide.css").render(
+        paper=paper, margin=MARGIN_MM, running=Markup(css_string(ctx["title"])),
+        prefix=PREFIX[parts[0]] if len(parts) == 1 else "", cover=parts[0] == "main"))
+    return env.get_template("guide.html.j2").render(css=css, parts=tuple(parts), head=head, foot=foot, links=links,
+                                                    **ctx).encode("utf-8")
+
+
+def main_documents(kit: Kit, grouping: Grouping, plan: Plan, suspension: Suspension | None,
+                   info: GuideInfo = GuideInfo()) -> tuple[bytes, bytes]:
+    """The main part (cover to suspension; no nesting needed): its HTML for the PDF, and its sections
+    opening the HTML file (``html_file`` adds the appendices)."""
+    ctx = guide_context(kit, grouping, plan, suspension, info, info.content_mm())
+    return _render(ctx, info.paper, ["main"]), _render(ctx, info.paper, ["main"], foot=False, links=True)
+
+
+def appendix_documents(grouping: Grouping, info: GuideInfo, bom: Sequence[BomRow],
+                       sheets: Sequence[bytes] = ()) -> tuple[bytes, bytes, bytes]:
+    """Appendix A (bill of materials) and B (sheet thumbnails) as HTML for their PDFs, and both as
+    the sections that close the HTML file."""
+    ctx = appendix_context(grouping, info, tuple(bom), tuple(bytes(s) for s in sheets))
+    return (_render(ctx, info.paper, ["bom"]), _render(ctx, info.paper, ["sheets"]),
+            _render(ctx, info.paper, ["bom", "sheets"], head=False))
+
+
 def guide_html(kit: Kit, grouping: Grouping, plan: Plan, suspension: Suspension | None,
                info: GuideInfo = GuideInfo(), bom: Sequence[BomRow] | None = None,
                sheets: Sequence[bytes] = ()) -> bytes:
-    """The guide as one self-contained HTML document (inline SVG, inline CSS).
-
-    ``bom`` defaults to one row per strip; ``sheets`` are SVG files of the nested sheets.
-    """
-    ctx = guide_context(kit, grouping, plan, suspension, info, info.content_mm(),
-                        None if bom is None else tuple(bom), tuple(bytes(s) for s in sheets))
-    env = _environment()
-    css = Markup(env.get_template("guide.css").render(paper=info.paper, margin=MARGIN_MM))
-    return env.get_template("guide.html.j2").render(css=css, **ctx).encode("utf-8")
+    """The whole guide as one HTML file: every part, contents linked to the appendices."""
+    rows = default_bom(kit) if bom is None else bom
+    return main_documents(kit, grouping, plan, suspension, info)[1] + appendix_documents(grouping, info, rows, sheets)[2]
 
 
 @contextmanager
@@ -141,11 +179,37 @@ def _section_order(html: bytes) -> list[str]:
     return [m.decode() for m in re.findall(rb'<section[^>]* id="([^"]+)"', html)]
 
 
+def join_pdfs(parts: Sequence[tuple[bytes, str]]) -> bytes:
+    """PDFs one after another as one file (pypdf), each part's pages labelled with its prefix (7, A-2,
+    B-1), outlines kept, the first part's metadata; no clock and no random file identifier."""
+    import pypdf
+
+    writer = pypdf.PdfWriter()
+    start = 0
+    for pdf, prefix in parts:
+        reader = pypdf.PdfReader(io.BytesIO(pdf))
+        writer.append(reader)
+        n = len(reader.pages)
+        writer.set_page_label(start, start + n - 1, style="/D", prefix=prefix or None)
+        start += n
+    writer.add_metadata(dict(pypdf.PdfReader(io.BytesIO(parts[0][0])).metadata or {}))
+    buf = io.BytesIO()
+    writer.write(buf)
+    return buf.getvalue()
+
+
+def assemble(html: bytes, parts: Sequence[tuple[bytes, tuple[str, ...], str]]) -> Guide:
+    """The guide from its HTML file and its parts' PDFs as rendered by ``guide_pdf`` (with prefixes)."""
+    return Guide(html, join_pdfs([(pdf, prefix) for pdf, _, prefix in parts]),
+                 tuple(label for _, labels, _ in parts for label in labels))
+
+
 def render_guide(kit: Kit, grouping: Grouping, plan: Plan, suspension: Suspension | None,
                  info: GuideInfo = GuideInfo(), bom: Sequence[BomRow] | None = None,
                  sheets: Sequence[bytes] = ()) -> Guide:
-    """HTML and PDF of the assembly guide."""
-    html = guide_html(kit, grouping, plan, suspension, info, bom, sheets)
-    pdf, pages = guide_pdf(html, info.epoch)
-    return Guide(html, pdf, pages)
-
+    """HTML and PDF of the assembly guide: the main part and both appendices rendered apart, joined."""
+    main, opening = main_documents(kit, grouping, plan, suspension, info)
+    bom_doc, sheets_doc, closing = appendix_documents(grouping, info, default_bom(kit) if bom is None else bom,
+                                                      sheets)
+    docs = ((main, PREFIX["main"]), (bom_doc, PREFIX["bom"]), (sheets_doc, PREFIX["sheets"]))
+    return assemble(opening + closing, [(*guide_pdf(doc, info.epoch), prefix) for doc, prefix in docs])

@@ -50,9 +50,22 @@ def test_pages_follow_the_plan(small):
         of = len(p.group_steps(st.group))
         assert f"Group {st.group + 1} · Step {st.number} of {of}" in text[i]
         assert f"Rivets this step: {len(st.rivets)}" in text[i]
-    n = len(reader.pages)
-    assert f"Page {n} of {n}" in text[-1]
     assert len(reader.outline) >= 5
+
+
+def test_main_part_then_appendices_each_numbered_on_its_own(small):
+    """Cover to suspension are pages 1..n; the bill of materials A-1.., the sheets B-1.., in the
+    footers and as the PDF's page labels."""
+    _, _, _, _, guide, reader, text = small
+    parts = {"": [i for i, s in enumerate(guide.pages) if s not in ("bom", "sheets")],
+             "A-": [i for i, s in enumerate(guide.pages) if s == "bom"],
+             "B-": [i for i, s in enumerate(guide.pages) if s == "sheets"]}
+    assert parts[""] + parts["A-"] + parts["B-"] == list(range(len(reader.pages)))
+    for prefix, pages in parts.items():
+        assert pages, prefix
+        for k, i in enumerate(pages, start=1):
+            assert f"Page {prefix}{k} of {prefix}{len(pages)}" in text[i]
+            assert reader.page_labels[i] == f"{prefix}{k}"
 
 
 def test_totals_equal_the_data(small):
@@ -71,10 +84,13 @@ def test_totals_equal_the_data(small):
 
 def test_contents_give_the_right_page_numbers(small):
     _, _, _, _, guide, _, text = small
+    reader = small[5]
     toc = text[guide.pages.index("contents")]
-    for label, anchor in (("Bill of materials", "bom"), ("Suspension", "suspension"), ("Group 2", "group-2")):
+    for label, anchor in (("Suspension", "suspension"), ("Group 2", "group-2"), ("Appendix A · Bill of materials", "bom"),
+                          ("Appendix B · Cut sheets", "sheets")):
         line = next(ln for ln in toc.splitlines() if ln.startswith(label))
-        assert int(re.findall(r"(\d+)\s*$", line)[0]) == guide.pages.index(anchor) + 1
+        assert re.findall(r"([AB]-\d+|\d+)\s*$", line)[0] == reader.page_labels[guide.pages.index(anchor)]
+    assert reader.page_labels[guide.pages.index("suspension")] == str(guide.pages.index("suspension") + 1)
 
 
 def test_markup_is_text_not_markup(small):
