@@ -8,6 +8,7 @@ thousands of faces stays cheap to lay out and still looks like the painter's alg
 from __future__ import annotations
 
 import base64
+import bisect
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -123,22 +124,24 @@ def batches(boxes: np.ndarray, style: np.ndarray) -> np.ndarray:
     lo, hi = np.minimum(i[hit], j[hit]), np.maximum(i[hit], j[hit])
     order = np.argsort(hi, kind="stable")
     lo, hi = lo[order], hi[order]
-    starts = np.searchsorted(hi, np.arange(n + 1))
-    batch = np.zeros(n, np.int64)
-    kinds: list[int] = []
+    starts = np.searchsorted(hi, np.arange(n + 1)).tolist()
+    earlier, styles = lo.tolist(), style.tolist()
+    batch = [0] * n
+    used = 0
     first_of: dict[int, list[int]] = {}
     for p in range(n):
-        q = lo[starts[p]:starts[p + 1]]
-        need = int((batch[q] + (style[q] != style[p])).max()) if len(q) else 0
-        mine = first_of.setdefault(int(style[p]), [])
-        k = next((b for b in mine if b >= need), None)
-        if k is None:
-            k = max(need, len(kinds))
-            kinds.extend([-1] * (k + 1 - len(kinds)))
-            kinds[k] = int(style[p])
+        sp = styles[p]
+        need = max((batch[q] + (styles[q] != sp) for q in earlier[starts[p]:starts[p + 1]]), default=0)
+        mine = first_of.setdefault(sp, [])
+        at = bisect.bisect_left(mine, need)
+        if at < len(mine):
+            k = mine[at]
+        else:
+            k = max(need, used)
+            used = k + 1
             mine.append(k)
         batch[p] = k
-    return batch
+    return np.array(batch, np.int64)
 
 
 def polygons_svg(polys: np.ndarray, order_depth: np.ndarray, style_index: np.ndarray,
