@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,6 +25,11 @@ class BoxFit:
 def over(extents: np.ndarray, box: np.ndarray) -> float:
     """How many mm the box is too small, the extents and the box both sorted largest first."""
     return float(max(0.0, np.max(np.sort(extents)[::-1] - np.sort(box)[::-1])))
+
+
+def bounds_fit(lo: np.ndarray, hi: np.ndarray, box: np.ndarray) -> np.ndarray:
+    """Whether axis-aligned bounds ``lo`` to ``hi`` (..., 3) go into the box with their axes in some order."""
+    return (np.sort(hi - lo, axis=-1)[..., ::-1] - np.sort(box)[::-1]).max(axis=-1) <= 0.0
 
 
 def axis_extents(points: np.ndarray) -> np.ndarray:
@@ -89,6 +95,23 @@ def quick_over(points: np.ndarray, box: np.ndarray) -> float:
     proj = np.matmul(q[None], frames)
     ext = np.sort(proj.max(axis=1) - proj.min(axis=1), axis=1)[:, ::-1]
     return float(max(0.0, (ext - np.sort(box)[::-1]).max(axis=1).min()))
+
+
+def quick_over_many(sets: Sequence[np.ndarray], box: np.ndarray) -> np.ndarray:
+    """:func:`quick_over` of each of the (non-empty) point sets, all in one vectorised pass."""
+    sizes = np.array([len(p) for p in sets], np.int64)
+    if not len(sizes):
+        return np.zeros(0)
+    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    run = np.repeat(np.arange(len(sizes)), sizes)
+    p = np.concatenate(sets).T.copy()
+    q = p - (np.add.reduceat(p, starts, axis=1) / sizes)[:, run]
+    _, vecs = np.linalg.eigh(np.add.reduceat(q[:, None] * q[None], starts, axis=2).transpose(2, 0, 1))
+    pca = (q[:, None] * vecs.transpose(1, 2, 0)[:, :, run]).sum(axis=0)
+    proj = np.concatenate([q, TURNS.transpose(0, 2, 1).reshape(-1, 3) @ pca])
+    ext = (np.maximum.reduceat(proj, starts, axis=1) - np.minimum.reduceat(proj, starts, axis=1)).T
+    ext = np.sort(ext.reshape(len(sizes), -1, 3), axis=2)[:, :, ::-1]
+    return np.maximum(0.0, (ext - np.sort(box)[::-1]).max(axis=2).min(axis=1))
 
 
 def best_fit(points: np.ndarray, box: np.ndarray) -> BoxFit:

@@ -11,14 +11,13 @@ spread) wins. Everything is deterministic.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
-import networkx as nx
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
-from occa_build.assembly.boxes import BoxFit, best_fit, hull_points, over as over_box, quick_over
+from occa_build.assembly.boxes import BoxFit, best_fit, bounds_fit, hull_points, quick_over, quick_over_many
 from occa_build.assembly.graph import rivet_matrix
 from occa_build.assembly.kit import Kit, KitError
 
@@ -57,19 +56,31 @@ class Grouping:
 
 @dataclass
 class _State:
-    """Arrays shared by the search: rivet matrix, masses, hull points by strip, limits."""
+    """Arrays shared by the search: rivet matrix, masses, hull points (all, by strip, and their
+    bounds by strip), limits, and the best boxes found so far by group."""
 
     m: sp.csr_matrix
     mass: np.ndarray
     points: np.ndarray
     point_strip: np.ndarray
+    strip_points: list[np.ndarray]
+    strip_lo: np.ndarray
+    strip_hi: np.ndarray
     box: np.ndarray
     n: int
     tol: float
+    fits: dict[bytes, BoxFit] = field(default_factory=dict)
 
     def group_points(self, assign: np.ndarray, g: int) -> np.ndarray:
         """Hull points of the strips in group ``g``."""
         return self.points[assign[self.point_strip] == g]
+
+    def group_fit(self, assign: np.ndarray, g: int) -> BoxFit:
+        """:func:`best_fit` of group ``g``, remembered by its strips."""
+        key = np.flatnonzero(assign == g).tobytes()
+        if key not in self.fits:
+            self.fits[key] = best_fit(self.group_points(assign, g), self.box)
+        return self.fits[key]
 
     def cost(self, assign: np.ndarray) -> tuple[float, float, int, float]:
         """(box excess mm, balance excess, cut rivets, mass spread): smaller is better, in order."""
@@ -78,10 +89,11 @@ class _State:
         bal, spread = self.balance(masses)
         return (round(float(over), 3), bal, self._cut(assign), spread)
 
-    def balance(self, masses: np.ndarray) -> tuple[float, float]:
-        """(excess over the tolerance, spread) of heaviest over lightest group, minus one."""
-        spread = masses.max() / max(masses.min(), 1e-300) - 1.0
-        return round(max(0.0, spread - self.tol), 9), round(spread, 9)
+    def balance(self, masses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(excess over the tolerance, spread) of heaviest over lightest group, minus one;
+        for each row of a (K, n) ``masses`` too."""
+        spread = masses.max(axis=-1) / np.maximum(masses.min(axis=-1), 1e-300) - 1.0
+        return np.round(np.maximum(0.0, spread - self.tol), 9), np.round(spread, 9)
 
     def _cut(self, assign: np.ndarray) -> int:
         c = self.m.tocoo()
@@ -92,7 +104,8 @@ def _state(kit: Kit, n: int, box: tuple[float, float, float], tol: float) -> _St
     m = rivet_matrix(kit)
     pts = [hull_points(kit.points(i)) for i in range(kit.n_strips)]
     return _State(m, kit.mass, np.concatenate(pts),
-                  np.repeat(np.arange(kit.n_strips), [len(p) for p in pts]),
+                  np.repeat(np.arange(kit.n_strips), [len(p) for p in pts]), pts,
+                  np.stack([p.min(axis=0) for p in pts]), np.stack([p.max(axis=0) for p in pts]),
                   np.asarray(box, np.float64), n, tol)
 
 
@@ -112,9 +125,8 @@ def _check_possible(kit: Kit, st: _State) -> None:
         raise GroupingError(
             f"strip {kit.tags[heaviest]} alone weighs {st.mass[heaviest]:.2f} kg, more than a group may "
             f"({cap:.2f} kg) for {n} groups within {st.tol:.0%} of each other; use fewer groups")
-    for i in range(s):
-        if quick_over(kit.points(i), st.box) == 0.0:
-            continue
+    alone = quick_over_many([kit.points(i) for i in range(s)], st.box)
+    for i in np.flatnonzero(alone > 0.0):
         fit = best_fit(kit.points(i), st.box)
         if not fit.fits:
             e = fit.extents
@@ -162,28 +174,34 @@ def _grow(st: _State, centroids: np.ndarray, seeds: list[int], boxed: bool) -> n
     counts = np.zeros(st.n)
     link = np.zeros((st.n, s))
     hulls: list[np.ndarray] = [np.zeros((0, 3))] * st.n
-    spts = [st.points[st.point_strip == i] for i in range(s)]
+    lo, hi = np.full((st.n, 3), np.inf), np.full((st.n, 3), -np.inf)
 
     def take(g: int, k: int) -> None:
         assign[k] = g
         masses[g] += st.mass[k]
         sums[g] += centroids[k]
         counts[g] += 1
-        link[g] += st.m[k].toarray().ravel()
+        row = slice(st.m.indptr[k], st.m.indptr[k + 1])
+        np.add.at(link[g], st.m.indices[row], st.m.data[row])
         if boxed:
-            hulls[g] = hull_points(np.concatenate([hulls[g], spts[k]]))
+            hulls[g] = hull_points(np.concatenate([hulls[g], st.strip_points[k]]))
+            lo[g] = np.minimum(lo[g], st.strip_lo[k])
+            hi[g] = np.maximum(hi[g], st.strip_hi[k])
 
     for g, k in enumerate(seeds):
         take(g, k)
     while (assign < 0).any():
-        free = assign < 0
-        live = [g for g in range(st.n) if (link[g] > 0)[free].any()]
-        g = min(live, key=lambda x: (masses[x], x))
-        cand = np.flatnonzero(free & (link[g] > 0))
+        touch = (link > 0) & (assign < 0)
+        live = np.flatnonzero(touch.any(axis=1))
+        g = int(live[np.argmin(masses[live])])
+        cand = np.flatnonzero(touch[g])
         dist = np.linalg.norm(centroids[cand] - sums[g] / counts[g], axis=1)
         keys = [cand, dist, -link[g, cand]]
         if boxed:
-            keys.append(np.array([round(quick_over(np.concatenate([hulls[g], spts[k]]), st.box), 1) for k in cand]))
+            over = np.zeros(len(cand))
+            out = ~bounds_fit(np.minimum(lo[g], st.strip_lo[cand]), np.maximum(hi[g], st.strip_hi[cand]), st.box)
+            over[out] = quick_over_many([np.concatenate([hulls[g], st.strip_points[k]]) for k in cand[out]], st.box)
+            keys.append(np.array([round(float(x), 1) for x in over]))
         take(g, int(cand[np.lexsort(tuple(keys))[0]]))
     return assign
 
@@ -239,62 +257,135 @@ def _make_connected(st: _State, assign: np.ndarray) -> np.ndarray:
     return assign
 
 
+@dataclass(frozen=True)
+class _Part:
+    """One group during refinement: its hull points and their strips, its hull, quick box excess
+    and bounds, and the strips it cannot give away (its cut vertices, or its only strip)."""
+
+    points: np.ndarray
+    owner: np.ndarray
+    hull: np.ndarray
+    over: float
+    lo: np.ndarray
+    hi: np.ndarray
+    stuck: frozenset[int]
+
+
+def _part(st: _State, assign: np.ndarray, g: int, nbrs: list[list[int]]) -> _Part:
+    """Group ``g`` of ``assign``; ``nbrs`` lists each strip's riveted neighbours."""
+    inside = assign[st.point_strip] == g
+    pts = st.points[inside]
+    hull = hull_points(pts)
+    members = np.flatnonzero(assign == g).tolist()
+    stuck = set(members) if len(members) == 1 else _cut_vertices(nbrs, members)
+    return _Part(pts, st.point_strip[inside], hull, quick_over(hull, st.box), pts.min(axis=0), pts.max(axis=0),
+                 frozenset(stuck))
+
+
+def _cut_vertices(nbrs: list[list[int]], members: list[int]) -> set[int]:
+    """Articulation points of the subgraph induced by ``members`` (iterative Tarjan)."""
+    inside = set(members)
+    depth: dict[int, int] = {}
+    low: dict[int, int] = {}
+    cuts: set[int] = set()
+    for root in members:
+        if root in depth:
+            continue
+        depth[root] = low[root] = len(depth)
+        children = 0
+        stack = [(root, -1, iter(nbrs[root]))]
+        while stack:
+            v, parent, rest = stack[-1]
+            for w in rest:
+                if w == parent or w not in inside:
+                    continue
+                if w in depth:
+                    low[v] = min(low[v], depth[w])
+                else:
+                    depth[w] = low[w] = len(depth)
+                    stack.append((w, v, iter(nbrs[w])))
+                    break
+            else:
+                stack.pop()
+                if stack:
+                    u = stack[-1][0]
+                    low[u] = min(low[u], low[v])
+                    if u == root:
+                        children += 1
+                    elif low[v] >= depth[u]:
+                        cuts.add(u)
+        if children > 1:
+            cuts.add(root)
+    return cuts
+
+
+def _before(keys: list[np.ndarray], ref: tuple) -> np.ndarray:
+    """Where the rows of ``keys`` (most significant first) sort strictly before the tuple ``ref``."""
+    less = np.zeros(len(keys[0]), bool)
+    tie = np.ones(len(keys[0]), bool)
+    for k, r in zip(keys, ref):
+        less |= tie & (k < r)
+        tie &= k == r
+    return less
+
+
 def _refine(st: _State, assign: np.ndarray, max_moves: int = 5000) -> np.ndarray:
     """Steepest-descent single-strip moves between neighbouring groups, keeping groups connected.
 
-    The box test runs only for moves that could win: axis-aligned bounds of the grown group
-    first, its PCA box only if those do not fit.
+    All moves of a step are scored at once. The box test runs only for moves that could win:
+    axis-aligned bounds of the grown group first, its PCA box only if those do not fit; box
+    excesses of groups the last move left alone are kept.
     """
     assign = assign.copy()
     cost = st.cost(assign)
-    smin = np.stack([st.points[st.point_strip == i].min(axis=0) for i in range(len(assign))])
-    smax = np.stack([st.points[st.point_strip == i].max(axis=0) for i in range(len(assign))])
-    spts = [st.points[st.point_strip == i] for i in range(len(assign))]
+    s_n, n = len(assign), st.n
+    nbrs = [x.tolist() for x in np.split(st.m.indices, st.m.indptr[1:-1])]
+    rivets = st.m.tocoo()
+    parts = [_part(st, assign, g, nbrs) for g in range(n)]
+    grown = np.full((s_n, n), np.nan)
+    shrunk = np.full(s_n, np.nan)
     for _ in range(max_moves):
-        blocked = set()
-        for g in range(st.n):
-            idx = np.flatnonzero(assign == g)
-            if len(idx) == 1:
-                blocked.add(int(idx[0]))
-                continue
-            sub = nx.from_scipy_sparse_array(st.m[idx][:, idx])
-            blocked.update(int(idx[a]) for a in nx.articulation_points(sub))
-        masses = np.bincount(assign, st.mass, minlength=st.n)
-        gpts = [st.group_points(assign, g) for g in range(st.n)]
-        gown = [st.point_strip[assign[st.point_strip] == g] for g in range(st.n)]
-        ghull = [hull_points(p) for p in gpts]
-        over = np.array([quick_over(p, st.box) for p in ghull])
-        gmin = np.stack([p.min(axis=0) for p in gpts])
-        gmax = np.stack([p.max(axis=0) for p in gpts])
+        over = np.array([p.over for p in parts])
         total = float(over.sum())
-        best, best_move = cost, None
-        for s in range(len(assign)):
-            own = int(assign[s])
-            row = slice(st.m.indptr[s], st.m.indptr[s + 1])
-            nb_groups = assign[st.m.indices[row]]
-            if s in blocked or (nb_groups == own).all():
-                continue
-            w = np.bincount(nb_groups, st.m.data[row], minlength=st.n)
-            for g in np.unique(nb_groups).tolist():
-                if g == own:
-                    continue
-                mm = masses.copy()
-                mm[own] -= st.mass[s]
-                mm[g] += st.mass[s]
-                bal, spread = st.balance(mm)
-                tail = (bal, int(cost[2] + w[own] - w[g]), spread)
-                if total == 0.0 and (0.0, *tail) >= best:
-                    continue
-                ext = np.maximum(gmax[g], smax[s]) - np.minimum(gmin[g], smin[s])
-                o_g = 0.0 if over_box(ext, st.box) == 0.0 else quick_over(np.concatenate([ghull[g], spts[s]]), st.box)
-                o_own = 0.0 if over[own] == 0.0 else quick_over(gpts[own][gown[own] != s], st.box)
-                c = (round(total - over[own] - over[g] + o_own + o_g, 3), *tail)
-                if c < best:
-                    best, best_move = c, (s, g)
-        if best_move is None:
+        stuck = np.zeros(s_n, bool)
+        stuck[[x for p in parts for x in p.stuck]] = True
+        w = np.bincount(rivets.row * n + assign[rivets.col], rivets.data, minlength=s_n * n).reshape(s_n, n)
+        open_ = (w > 0) & ~stuck[:, None]
+        open_[np.arange(s_n), assign] = False
+        s, g = np.nonzero(open_)
+        if not len(s):
             return assign
-        assign[best_move[0]] = best_move[1]
-        cost = best
+        own, rows = assign[s], np.arange(len(s))
+        mm = np.repeat(np.bincount(assign, st.mass, minlength=n)[None], len(s), axis=0)
+        mm[rows, own] -= st.mass[s]
+        mm[rows, g] += st.mass[s]
+        bal, spread = st.balance(mm)
+        cut = (cost[2] + w[s, own] - w[s, g]).astype(np.int64)
+        hopeful = _before([np.round(total - over[own] - over[g], 3), bal, cut, spread], cost)
+        lo, hi = np.stack([p.lo for p in parts]), np.stack([p.hi for p in parts])
+        fits = bounds_fit(np.minimum(lo[g], st.strip_lo[s]), np.maximum(hi[g], st.strip_hi[s]), st.box)
+        need = hopeful & ~fits & np.isnan(grown[s, g])
+        ks, kg = s[need], g[need]
+        kd = np.unique(s[hopeful & (over[own] != 0.0) & np.isnan(shrunk[s])])
+        sets = [np.concatenate([parts[b].hull, st.strip_points[a]]) for a, b in zip(ks, kg)]
+        sets += [parts[assign[a]].points[parts[assign[a]].owner != a] for a in kd]
+        fresh = quick_over_many(sets, st.box)
+        grown[ks, kg] = fresh[:len(ks)]
+        shrunk[kd] = fresh[len(ks):]
+        o_g = np.where(fits, 0.0, grown[s, g])
+        o_own = np.where(over[own] == 0.0, 0.0, shrunk[s])
+        c0 = np.round(total - over[own] - over[g] + o_own + o_g, 3)
+        win = np.flatnonzero(hopeful & _before([c0, bal, cut, spread], cost))
+        if not len(win):
+            return assign
+        i = int(win[np.lexsort((win, spread[win], cut[win], bal[win], c0[win]))[0]])
+        a, b, was = int(s[i]), int(g[i]), int(own[i])
+        assign[a] = b
+        cost = (float(c0[i]), float(bal[i]), int(cut[i]), float(spread[i]))
+        for h in (was, b):
+            parts[h] = _part(st, assign, h, nbrs)
+            grown[:, h] = np.nan
+            shrunk[assign == h] = np.nan
     return assign
 
 
@@ -332,7 +423,9 @@ def partition(kit: Kit, n_groups: int = 4, box: tuple[float, float, float] = (20
         spectral = np.zeros(kit.n_strips, np.int64)
         _bisect(st, np.arange(kit.n_strips), n_groups, spectral, 0)
         candidates.append(_make_connected(st, spectral))
-    refined = [_refine(st, a) for a in candidates]
+    done = {a.tobytes(): a for a in candidates}
+    done = {k: _refine(st, a) for k, a in done.items()}
+    refined = [done[a.tobytes()] for a in candidates]
     costs = [_exact_cost(st, a) for a in refined]
     best = min(range(len(costs)), key=lambda i: (costs[i], i))
     return _report(kit, st, _relabel(st, refined[best], centroids))
@@ -340,7 +433,7 @@ def partition(kit: Kit, n_groups: int = 4, box: tuple[float, float, float] = (20
 
 def _exact_cost(st: _State, assign: np.ndarray) -> tuple[float, float, int, float]:
     """Like ``_State.cost`` but with the box excess of :func:`best_fit` (minimum-volume frame too)."""
-    over = sum(best_fit(st.group_points(assign, g), st.box).excess for g in range(st.n))
+    over = sum(st.group_fit(assign, g).excess for g in range(st.n))
     _, bal, cut, spread = st.cost(assign)
     return (round(float(over), 3), bal, cut, spread)
 
@@ -351,7 +444,7 @@ def _report(kit: Kit, st: _State, assign: np.ndarray) -> Grouping:
     groups = []
     for g in range(st.n):
         strips = np.flatnonzero(assign == g)
-        fit = best_fit(st.group_points(assign, g), st.box)
+        fit = st.group_fit(assign, g)
         groups.append(Group(g, tuple(strips.tolist()), tuple(np.flatnonzero((gi == g) & (go == g)).tolist()),
                             float(st.mass[strips].sum()), fit))
     result = Grouping(tuple(groups), assign, tuple(np.flatnonzero(gi != go).tolist()),

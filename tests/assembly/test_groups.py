@@ -8,10 +8,11 @@ import networkx as nx
 import numpy as np
 import pytest
 import trimesh
-from assemblykit import OCCA_BOX, occa_assembly, occa_kit, random_kit, tube_kit
+from assemblykit import OCCA_BOX, occa_assembly, random_kit, tube_kit
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as hs
 
+from occa_build.assembly.boxes import quick_over, quick_over_many
 from occa_build.assembly.groups import GroupingError, partition
 
 
@@ -107,3 +108,18 @@ def test_random_graphs_give_connected_groups_or_a_clear_error(ni, no, extra, n, 
         assert "mass" in str(e) or "weighs" in str(e)
         return
     _check(kit, grouping, n, box, 0.6)
+
+
+def test_batched_quick_over_matches_one_set_at_a_time():
+    rng = np.random.default_rng(7)
+    box = np.array([900.0, 600.0, 400.0])
+    sets = [rng.uniform(-500.0, 1500.0, (int(k), 3)) * rng.uniform(0.1, 1.0, 3) for k in rng.integers(2, 80, 40)]
+    corner, (a, b) = rng.uniform(0.0, 1000.0, 3), rng.normal(size=(2, 3))
+    sets += [corner + np.outer(rng.uniform(0.0, 1200.0, 15), a),
+             corner + np.outer(rng.uniform(0.0, 300.0, 25), a) + np.outer(rng.uniform(0.0, 900.0, 25), b),
+             corner[None], np.repeat(corner[None], 4, axis=0), corner + np.array([[0.0, 0.0, 0.0], [700.0, 20.0, 5.0]])]
+    got = quick_over_many(sets, box)
+    want = np.array([quick_over(s, box) for s in sets])
+    assert np.allclose(got, want, rtol=0.0, atol=1e-9)
+    assert (want == 0.0).any() and (want > 1.0).any()
+    assert len(quick_over_many([], box)) == 0
