@@ -120,20 +120,23 @@ class SkylineSheet:
         if not ok.any():
             return None
         ks, lower = np.flatnonzero(ok) + lo_k, lower[ok]
-        mean_sky = (csum[nb:] - csum[:-nb]) / nb
+        mean_sky = (csum[ks + nb] - csum[ks]) / nb
         lmean = prof.low_mean
         w = self.gap_weight
-        bound = mean_sky[ks] + w * (lower + lmean - mean_sky[ks])
+        bound = mean_sky + w * (lower + lmean - mean_sky)
         rank = np.argsort(bound, kind="stable")
-        bound, order = bound[rank], ks[rank]
+        bound, order, mean_sky = bound[rank], ks[rank], mean_sky[rank]
         win = self._windows(nb)
         best_score, best_k, best_v = np.inf, -1, 0.0
         for start in range(0, len(order), BATCH):
             chunk = order[start:start + BATCH]
             if bound[start] > best_score:
                 break
-            voff = np.maximum((win[chunk] - prof.low).max(axis=1), floor)
-            score = mean_sky[chunk] + w * (voff + lmean - mean_sky[chunk])
+            rows = win[chunk]
+            rows -= prof.low
+            voff = np.maximum(rows.max(axis=1), floor)
+            mean = mean_sky[start:start + BATCH]
+            score = mean + w * (voff + lmean - mean)
             score[voff + prof.v_high > self.v_limit + 1e-9] = np.inf
             m = float(score.min())
             if m <= best_score:
