@@ -73,10 +73,11 @@ def collect(store: Store, graph: Graph, result: BuildResult, loaded: Loaded, spe
 
 
 @contextlib.contextmanager
-def running(store: Store, jobs: int, executor: str, scheduler: str | None) -> Iterator[Any]:
+def running(store: Store, jobs: int, executor: str, scheduler: str | None,
+            preload: tuple[str, ...] = ()) -> Iterator[Any]:
     """An executor for one build, with the cache held against gc; closed however the build ends."""
     try:
-        pool = make_executor(jobs, executor, scheduler)
+        pool = make_executor(jobs, executor, scheduler, preload)
     except (RuntimeError, OSError) as exc:
         raise UserError(f"--executor {executor}: {exc}") from None
     try:
@@ -101,7 +102,7 @@ def build_project(
     from occa_build.engine.outputs import write_tree
 
     t0 = time.perf_counter()
-    with running(store, jobs, executor, scheduler) as pool:
+    with running(store, jobs, executor, scheduler, graph.preload) as pool:
         result = build(graph, loaded.spec, store, pool, scope=scope_of(loaded.path),
                        on_event=on_event, read=graph.order, inputs_root=loaded.folder)
         files = collect(store, graph, result, loaded)
@@ -161,7 +162,7 @@ def sweep_project(
             for v in variants}
     files: dict[str, bytes] = {}
     reports: dict[str, dict[str, Any]] = {}
-    with running(store, jobs, executor, scheduler) as pool:
+    with running(store, jobs, executor, scheduler, graph.preload) as pool:
         results = build_variants(plan, store, pool, on_event)
         for v in variants:
             tree = collect(store, graph, results[v.name], loaded, v.spec)

@@ -645,5 +645,10 @@ TASKS: tuple[Task, ...] = (
 )
 
 
+# what the tasks import, heaviest first (trimesh 0.6 s, scipy.spatial 0.4 s, weasyprint 0.4 s, ...)
+PRELOAD = ("trimesh", "scipy.spatial", "weasyprint", "ezdxf", "scipy.sparse", "networkx", "pypdf", "cv2", "shapely",
+           "jinja2", "occa_build.assembly.guide", "occa_build.fabrication.nesting", "occa_build.fabrication.cutfiles")
+
+
 def graph() -> Graph:
-    return Graph.of(TASKS)
+    return Graph.of(TASKS, PRELOAD)

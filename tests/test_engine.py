@@ -236,6 +236,39 @@ def test_process_pool_gives_the_same_outputs(tmp_path):
     assert ran(parallel) == set(toygraph.graph().order)
 
 
+def _imported(name: str) -> bool:
+    return name in sys.modules
+
+
+def test_pool_workers_preload_modules_and_skip_missing_ones(tmp_path):
+    """``preload`` is imported ahead in all workers but one; a module that is not installed is
+    skipped, and the build is the same as without preloading."""
+    from occa_build.engine.executors import preload
+
+    preload(("json", "no_such_module_xyz"))
+    plain = build(toygraph.graph(), spec(), Store(tmp_path / "a"))
+    pool = PoolExecutor(2, preload=("colorsys", "no_such_module_xyz"))
+    try:
+        loaded = build(toygraph.graph(), spec(), Store(tmp_path / "b"), pool)
+        seen = {pool.submit(_imported, "colorsys").result() for _ in range(8)}
+    finally:
+        pool.close()
+    assert {n: r.output for n, r in loaded.records.items()} == {n: r.output for n, r in plain.records.items()}
+    assert True in seen
+
+
+def test_pool_workers_run_one_blas_thread_unless_told_otherwise(monkeypatch):
+    from occa_build.engine import executors, progress
+
+    monkeypatch.setattr(progress, "worker_init", lambda reports: None)
+    monkeypatch.delenv("OPENBLAS_NUM_THREADS", raising=False)
+    monkeypatch.delenv("MKL_NUM_THREADS", raising=False)
+    monkeypatch.setenv("OMP_NUM_THREADS", "3")
+    executors._worker_start(None)
+    assert os.environ["OPENBLAS_NUM_THREADS"] == "1" and os.environ["MKL_NUM_THREADS"] == "1"
+    assert os.environ["OMP_NUM_THREADS"] == "3"
+
+
 @pytest.mark.parametrize("jobs", [1, 2])
 def test_task_progress_reaches_the_build_events_from_any_process(tmp_path, jobs):
     from occa_build.engine.executors import make_executor

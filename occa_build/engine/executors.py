@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import concurrent.futures as cf
-from collections.abc import Callable
+import importlib
+from collections.abc import Callable, Sequence
 from typing import Any, Protocol
 
 
@@ -37,19 +38,51 @@ class SerialExecutor:
         pass
 
 
-class PoolExecutor:
-    """Independent tasks in a pool of worker processes."""
+_ONE_THREAD = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
-    def __init__(self, jobs: int):
+
+def _worker_start(reports: Any) -> None:
+    """Pool worker initializer: one BLAS thread unless the user says otherwise (the pool already
+    has a process per core; threaded BLAS in each would only spin against the others), and
+    progress reports into the pool's pipe."""
+    import os
+
+    from occa_build.engine import progress
+
+    for name in _ONE_THREAD:
+        os.environ.setdefault(name, "1")
+    progress.worker_init(reports)
+
+
+def preload(modules: Sequence[str]) -> None:
+    """Import modules a worker's later tasks will need (those that are not installed are skipped)."""
+    for name in modules:
+        try:
+            importlib.import_module(name)
+        except ImportError:
+            pass
+
+
+class PoolExecutor:
+    """Independent tasks in a pool of worker processes.
+
+    ``preload`` names modules that all but one worker import at once, while the first tasks (a
+    chain, as a build's first tasks usually are) occupy one worker: each worker otherwise pays
+    for its imports when its first task of a kind comes, on the build's time."""
+
+    def __init__(self, jobs: int, preload: Sequence[str] = ()):
         import multiprocessing as mp
 
         from occa_build.engine import progress
 
         ctx = mp.get_context("forkserver")
         self.reports = progress.ReportPipe(ctx)
-        self.pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=progress.worker_init,
+        self.pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_worker_start,
                                            initargs=(self.reports,))
         self.drain = progress.Drain(self.reports)
+        if preload:
+            for _ in range(jobs - 1):
+                self.pool.submit(globals()["preload"], tuple(preload))
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> cf.Future:
         return self.pool.submit(fn, *args)
@@ -68,11 +101,13 @@ class PoolExecutor:
         self.drain.stop()
 
 
-def make_executor(jobs: int = 1, kind: str = "local", scheduler: str | None = None) -> Executor:
-    """``kind`` "local": serial for one job, a process pool for more; "dask": a Dask cluster."""
+def make_executor(jobs: int = 1, kind: str = "local", scheduler: str | None = None,
+                  preload: Sequence[str] = ()) -> Executor:
+    """``kind`` "local": serial for one job, a process pool for more (see ``PoolExecutor`` for
+    ``preload``); "dask": a Dask cluster."""
     if kind == "dask":
         return DaskExecutor(scheduler, workers=max(jobs, 1))
-    return SerialExecutor() if jobs <= 1 else PoolExecutor(jobs)
+    return SerialExecutor() if jobs <= 1 else PoolExecutor(jobs, preload)
 
 
 class DaskExecutor:

@@ -156,9 +156,11 @@ def action_key(man: dict[str, Any]) -> str:
 
 @dataclass
 class Graph:
-    """Tasks wired into a networkx DiGraph; iteration is in a deterministic topological order."""
+    """Tasks wired into a networkx DiGraph; iteration is in a deterministic topological order.
+    ``preload`` names modules the tasks import, which pool workers may import ahead."""
 
     tasks: dict[str, Task]
+    preload: tuple[str, ...] = ()
     dag: nx.DiGraph = field(init=False)
     order: list[str] = field(init=False)
 
@@ -177,12 +179,12 @@ class Graph:
         self.order = list(nx.lexicographical_topological_sort(dag))
 
     @classmethod
-    def of(cls, tasks: Iterable[Task]) -> "Graph":
+    def of(cls, tasks: Iterable[Task], preload: Iterable[str] = ()) -> "Graph":
         tasks = list(tasks)
         by_name = {t.name: t for t in tasks}
         if len(by_name) != len(tasks):
             raise ValueError("two tasks share a name")
-        return cls(by_name)
+        return cls(by_name, tuple(preload))
 
     def __iter__(self):
         return (self.tasks[n] for n in self.order)
@@ -194,7 +196,7 @@ class Graph:
             if t not in self.tasks:
                 raise KeyError(t)
             keep |= nx.ancestors(self.dag, t) | {t}
-        return Graph({n: self.tasks[n] for n in keep})
+        return Graph({n: self.tasks[n] for n in keep}, self.preload)
 
     def dependants(self, name: str) -> set[str]:
         return set(nx.descendants(self.dag, name))
