@@ -393,22 +393,22 @@ def _nest_colour(parts: Sequence[Part], spec: SheetSpec, budget: int, progress: 
                             lambda used, n: progress(min(1.0, used / budget), f"{label}raster pass, {_sheets(n)} filled"))
     best = None
     candidates = [(o, w) for w in (1.0, 2.0, 4.0) for o in _orders(items)]
-    tried = 0
+    costs: list[int] = []  # evaluations of each skyline pass so far: the next one costs about their mean
     for order, weight in candidates:
+        if costs and spent + np.mean(costs) > budget:
+            break
         sheets, ev = _pack(items, order, spec, u_axis, weight)
         spent += ev
-        tried += 1
+        costs.append(ev)
         cost = _cost(_slots(sheets), items)
         if best is None or cost < best[0]:
             best = (cost, sheets, order, weight)
         if progress:
             progress(min(1.0, spent / budget), f"{label}skyline search, best {_sheets(len(best[1]))}")
-        if spent >= budget and tried >= 1:
-            break
     usable = (spec.width - 2 * spec.margin) * (spec.height - 2 * spec.margin)
     lower = int(np.ceil(sum(it.area for it in items) / usable - 1e-9))
     stall = 0
-    while spent < budget and len(items) > 1 and len(best[1]) > lower and stall < STALL_LIMIT:
+    while spent + np.mean(costs) <= budget and len(items) > 1 and len(best[1]) > lower and stall < STALL_LIMIT:
         cost0, sheets0, order0, weight = best
         order = list(order0)
         last = {i for i, _, _ in sheets0[-1].items}
@@ -419,6 +419,7 @@ def _nest_colour(parts: Sequence[Part], spec: SheetSpec, budget: int, progress: 
         order.insert(min(b, a), item)
         sheets, ev = _pack(items, order, spec, u_axis, weight)
         spent += ev
+        costs.append(ev)
         cost = _cost(_slots(sheets), items)
         stall = 0 if cost[0] < cost0[0] else stall + 1
         if cost < cost0:
@@ -494,7 +495,8 @@ def nest(parts: Iterable[Part], spec: SheetSpec = SheetSpec(), progress: Progres
 
     The budget is ``max_evaluations`` or ``spec.time_budget * EVALUATIONS_PER_SECOND`` profile
     evaluations, so results never depend on machine speed; each colour gets a share in proportion
-    to its part count (see ``nest_colour``).
+    to its part count (see ``nest_colour``). A pass starts only while the share still holds one of
+    the average cost so far, so a colour does not overrun its share by a pass it cannot afford.
     """
     parts = _checked(parts, spec)
     colours = colours_of(parts)

@@ -227,3 +227,18 @@ def test_skyline_search_finds_the_full_scans_best_column(seed):
             assert spot is not None and spot.column == brute[1]
             assert spot.v_offset == pytest.approx(brute[2], abs=1e-9)
             assert spot.score == pytest.approx(brute[0], abs=1e-6)
+
+
+@pytest.mark.parametrize("factor", [1.5, 2.5, 4.0])
+def test_budget_is_not_overrun_by_a_pass_it_cannot_afford(factor):
+    """A skyline pass starts only if the colour's budget share still holds one of the average cost
+    so far, so a colour spends at most its share, or the one pass it always gets."""
+    from occa_build.fabrication.nesting import colour_budget, nest_colour
+
+    parts, spec = occa_like(), SheetSpec()
+    first = nest_colour(parts, spec, "outer", max_evaluations=1).evaluations
+    total = int(factor * first * len(parts) / sum(p.colour == "outer" for p in parts))
+    share = colour_budget(parts, spec, "outer", total)
+    assert share >= first
+    result = nest_colour(parts, spec, "outer", max_evaluations=total)
+    assert first <= result.evaluations <= share
