@@ -236,6 +236,53 @@ def test_process_pool_gives_the_same_outputs(tmp_path):
     assert ran(parallel) == set(toygraph.graph().order)
 
 
+def _costly(costs: dict[str, float]) -> Graph:
+    """The toy graph with the given costs."""
+    import dataclasses
+
+    return Graph.of(dataclasses.replace(t, cost=costs.get(t.name, t.cost)) for t in toygraph.graph())
+
+
+def test_ranks_are_the_costliest_chain_from_each_task():
+    g = _costly({"geo": 1.0, "coarse": 2.0, "nest": 4.0, "cut": 8.0, "guide": 0.5})
+    assert g.ranks() == {"cut": 8.0, "nest": 12.0, "guide": 0.5, "geo": 13.0, "coarse": 2.5}
+
+
+class _Recorder:
+    """An executor with ``slots`` calls at a time, run when waited on; records what overlapped."""
+
+    def __init__(self, slots: int) -> None:
+        self.slots, self.waiting, self.started, self.most = slots, [], [], 0
+
+    def submit(self, fn, *args):
+        import concurrent.futures as cf
+
+        fut = cf.Future()
+        self.waiting.append((fut, fn, args))
+        self.started.append(args[1].name)
+        self.most = max(self.most, len(self.waiting))
+        return fut
+
+    def wait_any(self, futures):
+        fut, fn, args = self.waiting.pop(0)
+        fut.set_result(fn(*args))
+        return [fut]
+
+    def cancel(self, futures):
+        pass
+
+
+@pytest.mark.parametrize("slots", [1, 2])
+def test_ready_tasks_start_longest_chain_first_within_the_slots(store, slots):
+    """geo and coarse are ready at once: coarse (graph order) goes first only when it heads the
+    costlier chain; never more calls outstanding than the executor's slots."""
+    for costs, first in (({"coarse": 5.0}, "coarse"), ({"cut": 5.0}, "geo")):
+        rec = _Recorder(slots)
+        build(_costly(costs), spec(), Store(store.root / f"{first}{slots}"), rec)
+        assert rec.started[0] == first and rec.most <= slots
+        assert sorted(rec.started) == sorted(toygraph.graph().order)
+
+
 def _imported(name: str) -> bool:
     return name in sys.modules
 

@@ -9,6 +9,10 @@ from typing import Any, Protocol
 
 
 class Executor(Protocol):
+    """``slots``: how many calls can run at once (None: give it everything ready, it schedules)."""
+
+    slots: int | None
+
     def submit(self, fn: Callable[..., Any], *args: Any) -> Any: ...
     def wait_any(self, futures: list[Any]) -> list[Any]: ...
     def cancel(self, futures: list[Any]) -> None: ...
@@ -17,6 +21,8 @@ class Executor(Protocol):
 
 class SerialExecutor:
     """Runs each call at once in this process (futures already resolved)."""
+
+    slots: int | None = 1
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> cf.Future:
         fut: cf.Future = cf.Future()
@@ -80,6 +86,7 @@ class PoolExecutor:
         self.pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_worker_start,
                                            initargs=(self.reports,))
         self.drain = progress.Drain(self.reports)
+        self.slots: int | None = jobs
         if preload:
             for _ in range(jobs - 1):
                 self.pool.submit(globals()["preload"], tuple(preload))
@@ -112,6 +119,8 @@ def make_executor(jobs: int = 1, kind: str = "local", scheduler: str | None = No
 
 class DaskExecutor:
     """Each task is one call on a Dask cluster; workers share the cache folder (a shared path)."""
+
+    slots: int | None = None
 
     def __init__(self, scheduler: str | None = None, workers: int = 2):
         try:

@@ -27,7 +27,8 @@ class Task:
     ``deps`` name upstream tasks, passed to ``fn`` as keyword arguments; ``libs`` are the
     distributions whose versions can change the bytes it writes. ``files`` are spec paths whose
     values name input files (a path or a list of paths, relative to the project folder): their
-    bytes are hashed into the key and handed to ``fn`` as ``files={path: bytes}``.
+    bytes are hashed into the key and handed to ``fn`` as ``files={path: bytes}``. ``cost`` is
+    a rough guess of its seconds of work, used only to start long chains first (never in keys).
     """
 
     name: str
@@ -38,6 +39,7 @@ class Task:
     libs: tuple[str, ...] = ()
     files: tuple[str, ...] = ()
     doc: str = ""
+    cost: float = 0.1
 
 
 class InputMissing(Exception):
@@ -197,6 +199,14 @@ class Graph:
                 raise KeyError(t)
             keep |= nx.ancestors(self.dag, t) | {t}
         return Graph({n: self.tasks[n] for n in keep}, self.preload)
+
+    def ranks(self) -> dict[str, float]:
+        """Each task's cost plus the costliest chain of dependants after it: of the tasks ready
+        at once, those with the highest rank hold up the build's end the most."""
+        rank: dict[str, float] = {}
+        for name in reversed(self.order):
+            rank[name] = self.tasks[name].cost + max((rank[d] for d in self.dag.successors(name)), default=0.0)
+        return rank
 
     def dependants(self, name: str) -> set[str]:
         return set(nx.descendants(self.dag, name))

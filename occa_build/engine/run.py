@@ -179,11 +179,17 @@ def _build_once(
 def _schedule(
     variants: dict[str, Variant], store: Store, executor: Executor, emit: Event, labels: dict[str, list[str]]
 ) -> dict[str, BuildResult]:
+    """Settle hits and shared keys at once; hand the rest to the executor, at most
+    ``executor.slots`` at a time, highest ``Graph.ranks`` first (ties in graph order)."""
     results = {v: BuildResult() for v in variants}
     pending = [(v, n) for v in variants for n in variants[v].graph.order]
+    position = {vn: i for i, vn in enumerate(pending)}
+    rank = {(v, n): r for v in variants for n, r in variants[v].graph.ranks().items()}
+    queue: dict[str, list[Any]] = {}  # key -> [rank, position, arguments of execute, waiters]
     running: dict[Any, list[tuple[str, str, str, float]]] = {}
     inflight: dict[str, Any] = {}
     done: dict[str, tuple[str, float]] = {}
+    slots = getattr(executor, "slots", None)
 
     def finish(vname: str, name: str, rec: TaskRecord) -> None:
         result = results[vname]
@@ -192,7 +198,7 @@ def _schedule(
             result.payloads[name] = store.get_blob(rec.output)
         emit("done", _label(vname, name), {"status": rec.status})
 
-    while pending or running:
+    while pending or running or queue:
         ready = [(v, n) for v, n in pending
                  if all(d in results[v].records for d in variants[v].graph.tasks[n].deps)]
         for vname, name in ready:
@@ -212,6 +218,10 @@ def _schedule(
                 running[inflight[key]].append((vname, name, key, t0))
                 labels[key] = [*labels.get(key, ()), _label(vname, name)]
                 continue
+            if key in queue:
+                queue[key][3].append((vname, name, key, t0))
+                queue[key][0] = max(queue[key][0], rank[vname, name])
+                continue
             entry, payload = _verified_hit(store, key, name in var.read)
             if entry is not None:
                 if payload is not None:
@@ -221,12 +231,18 @@ def _schedule(
                 finish(vname, name, TaskRecord(name, "cached", key, entry.output,
                                                time.perf_counter() - t0, entry.seconds))
                 continue
-            emit("start", _label(vname, name), {})
-            labels[key] = [_label(vname, name)]
             upstream = {d: result.records[d].output for d in task.deps}
-            fut = executor.submit(execute, str(store.root), task, var.spec, key, man, upstream, files)
+            queue[key] = [rank[vname, name], position[vname, name],
+                          (str(store.root), task, var.spec, key, man, upstream, files), [(vname, name, key, t0)]]
+        while queue and (slots is None or len(running) < slots):
+            key = min(queue, key=lambda k: (-queue[k][0], queue[k][1]))
+            _, _, args, waiters = queue.pop(key)
+            for vname, name, _, _ in waiters:
+                emit("start", _label(vname, name), {})
+            labels[key] = [_label(vname, name) for vname, name, _, _ in waiters]
+            fut = executor.submit(execute, *args)
             inflight[key] = fut
-            running[fut] = [(vname, name, key, t0)]
+            running[fut] = waiters
         if not running:
             continue
         for fut in executor.wait_any(list(running)):
