@@ -12,6 +12,7 @@ resources are refused (only ``data:`` URIs load), so sheet SVGs cannot pull in l
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import io
 import os
@@ -72,6 +73,7 @@ class Guide:
     pages: tuple[str, ...]
 
 
+@functools.lru_cache(maxsize=1)
 def _environment() -> jinja2.Environment:
     """Templates from the ``occa_build.templates`` package, autoescaped, undefined names fatal."""
     root = resources.files("occa_build.templates")
@@ -85,7 +87,6 @@ def _environment() -> jinja2.Environment:
                               keep_trailing_newline=True)
 
 
-PARTS = ("main", "bom", "sheets")
 PREFIX = {"main": "", "bom": "A-", "sheets": "B-"}  # page numbers of each part: 7, A-2, B-1
 
 
@@ -110,7 +111,7 @@ def _render(ctx: dict, paper: str, parts: Sequence[str], head: bool = True, foot
 def main_documents(kit: Kit, grouping: Grouping, plan: Plan, suspension: Suspension | None,
                    info: GuideInfo = GuideInfo()) -> tuple[bytes, bytes]:
     """The main part (cover to suspension; no nesting needed): its HTML for the PDF, and its sections
-    opening the HTML file (``html_file`` adds the appendices)."""
+    opening the HTML file (``appendix_documents`` gives the sections that close it)."""
     ctx = guide_context(kit, grouping, plan, suspension, info, info.content_mm())
     return _render(ctx, info.paper, ["main"]), _render(ctx, info.paper, ["main"], foot=False, links=True)
 

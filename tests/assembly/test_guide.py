@@ -66,6 +66,7 @@ def test_main_part_then_appendices_each_numbered_on_its_own(small):
         for k, i in enumerate(pages, start=1):
             assert f"Page {prefix}{k} of {prefix}{len(pages)}" in text[i]
             assert reader.page_labels[i] == f"{prefix}{k}"
+    assert NASTY in " ".join(text[parts["A-"][0]].split())  # the running title, as a CSS string, as text
 
 
 def test_totals_equal_the_data(small):
