@@ -522,19 +522,20 @@ def guide_main(p: Any, subdivided: Artifact, relaxed: Artifact, fabrication: Art
                                    records.grouping_from(assembly.data["grouping"]),
                                    records.plan_from(assembly.data["plan"]),
                                    records.suspension_from(assembly.data["suspension"]), info)
-    return _guide_part(p, main, opening)
+    return _guide_part(p, opening, {"main": main})
 
 
-def _guide_part(p: Any, document: bytes, html: bytes, *more: bytes) -> Artifact:
-    """One part of the guide: the HTML it adds to the guide's HTML file, and its PDFs when wanted."""
+def _guide_part(p: Any, html: bytes, documents: dict[str, bytes]) -> Artifact:
+    """Parts of the guide: the HTML they add to the guide's HTML file, and each one's PDF and page
+    labels when wanted, by part name (``guide.PREFIX``)."""
     from occa_build.assembly.guide import guide_pdf
 
-    arrays, labels = {"html": _blob(html)}, []
+    arrays, labels = {"html": _blob(html)}, {}
     if "pdf" in p.outputs.guide_formats:
-        for k, doc in enumerate((document, *more)):
+        for name, doc in documents.items():
             pdf, pages = guide_pdf(doc, 0)
-            arrays[f"pdf{k}"] = _blob(pdf)
-            labels.append(list(pages))
+            arrays[f"pdf.{name}"] = _blob(pdf)
+            labels[name] = list(pages)
     return Artifact(data={"labels": labels}, arrays=arrays)
 
 
@@ -559,7 +560,7 @@ def guide_appendix(p: Any, fabrication: Artifact, nesting: Artifact, assembly: A
     sheets = [sheet_thumbnail_svg(s.width, s.height, s.colour, on_sheet[s.index]) for s in res.sheets]
     grouping = records.grouping_from(assembly.data["grouping"])
     bom_doc, sheets_doc, closing = appendix_documents(grouping, info, bom, sheets)
-    return _guide_part(p, bom_doc, closing, sheets_doc)
+    return _guide_part(p, closing, {"bom": bom_doc, "sheets": sheets_doc})
 
 
 def guide(p: Any, guide_main: Artifact, guide_appendix: Artifact) -> Artifact:
@@ -574,10 +575,9 @@ def guide(p: Any, guide_main: Artifact, guide_appendix: Artifact) -> Artifact:
         files["guide/guide.html"] = html
     report = {"guide": {"paper": p.assembly.paper}}
     if "pdf" in p.outputs.guide_formats:
-        parts = [(guide_main.arrays["pdf0"].tobytes(), tuple(guide_main.data["labels"][0]), PREFIX["main"])]
-        parts += [(guide_appendix.arrays[f"pdf{k}"].tobytes(), tuple(guide_appendix.data["labels"][k]), PREFIX[name])
-                  for k, name in enumerate(("bom", "sheets"))]
-        book = assemble(html, parts)
+        owner = {name: art for art in (guide_main, guide_appendix) for name in art.data["labels"]}
+        book = assemble(html, [(owner[name].arrays[f"pdf.{name}"].tobytes(), tuple(owner[name].data["labels"][name]),
+                                prefix) for name, prefix in PREFIX.items()])
         files["guide/guide.pdf"] = book.pdf
         report["guide"]["pages"] = len(book.pages)
     return Artifact(files=files, report=report)
@@ -630,16 +630,16 @@ TASKS: tuple[Task, ...] = (
                 "material.density", "material.thickness"),
          deps=("subdivided", "relaxed", "fabrication"), libs=("numpy", "scipy", "networkx"),
          doc="pre-assembly groups, assembly order, hanging points", cost=1.5),
-    Task("guide_main", guide_main, version=1,
+    Task("guide_main", guide_main, version=2,
          reads=("project", "assembly.paper", "rivets.spares", "rivets.diameter", "material", "outputs.guide_formats"),
          deps=("subdivided", "relaxed", "fabrication", "assembly"),
          libs=("numpy", "jinja2", "weasyprint", "pydyf", "fonttools", "shapely"),
          doc="the assembly guide's main part, cover to suspension (HTML + PDF)", cost=9),
-    Task("guide_appendix", guide_appendix, version=1, reads=("project", "assembly.paper", "outputs.guide_formats"),
+    Task("guide_appendix", guide_appendix, version=2, reads=("project", "assembly.paper", "outputs.guide_formats"),
          deps=("fabrication", "nesting", "assembly"),
          libs=("numpy", "jinja2", "weasyprint", "pydyf", "fonttools", "shapely"),
          doc="the assembly guide's appendices: bill of materials and cut sheets (HTML + PDF)", cost=3),
-    Task("guide", guide, version=7, reads=("assembly.paper", "outputs.guide_formats"),
+    Task("guide", guide, version=8, reads=("assembly.paper", "outputs.guide_formats"),
          deps=("guide_main", "guide_appendix"), libs=("numpy", "pypdf"),
          doc="printable assembly guide (HTML + PDF): its parts joined, pages numbered 1.., A-1.., B-1..", cost=0.6),
     Task("bom", bom, version=2, deps=("fabrication", "nesting", "assembly"), libs=("shapely",),
