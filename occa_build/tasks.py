@@ -616,10 +616,10 @@ TASKS: tuple[Task, ...] = (
                 "tags"),
          deps=("subdivided", "relaxed", "splices"), libs=("numpy", "shapely", "trimesh"),
          doc="strips, layers, rivets, tags, unrolled parts with closure tabs and splices", cost=1.5),
-    *(Task(f"nest_{c}", fn, version=6, reads=NEST_READS, deps=("fabrication",),
+    *(Task(f"nest_{c}", fn, version=7, reads=NEST_READS, deps=("fabrication",),
            libs=("numpy", "scipy", "shapely", "opencv-contrib-python-headless"),
            doc=f"true-shape nesting of the {c} parts", cost=cost)
-      for c, fn, cost in zip(COLOURS, (nest_inner, nest_outer), (4.5, 4.5))),
+      for c, fn, cost in zip(COLOURS, (nest_inner, nest_outer), (6.0, 5.5))),
     Task("nesting", nesting, version=6, reads=("material",), deps=tuple(f"nest_{c}" for c in COLOURS),
          libs=("numpy",), doc="all sheets and their material: the colours joined"),
     Task("cutfiles", cutfiles, version=2, reads=("cutter", "material", "outputs.cut_formats"),

@@ -229,45 +229,19 @@ class RasterSheet:
         self.items.append((index, rotation, offset))
 
 
-def first_fit(order: Sequence[int], shapes: dict[int, RasterShape], classes: Sequence[int], areas: Sequence[float],
-              outline_at: Callable[[int, float, np.ndarray], np.ndarray], grid: RasterGrid,
-              rules: Sequence[str] = SCORES[:1], cap: int | None = None,
-              progress: Callable[[int, int], None] | None = None) -> tuple[list[RasterSheet] | None, int]:
-    """Fill sheets one by one. Each sheet is filled once per score rule, each step placing the first
-    part in ``order`` that fits anywhere; the fill with the most part area (``areas[i]``) is kept.
+class OutOfBudget(Exception):
+    """A bounded search stopped before it would have run past its cap; ``spent`` is what it used."""
 
-    Part i uses its class's shape ``shapes[classes[i]]``; ``outline_at(i, rotation, offset)`` is the
-    outline that a class placement gives part i, in sheet coordinates. Returns the sheets (None once
-    more than ``cap`` rotation masks were tried, so a bounded run stays deterministic) and the masks
-    tried. ``progress(sheets, tried)`` is called after each sheet.
-    """
-    sheets: list[RasterSheet] = []
-    tried = 0
-    remaining = list(order)
-    while remaining:
-        best = None
-        for rule in rules:
-            sheet, left, used = _fill(remaining, shapes, classes, outline_at, grid, rule)
-            tried += used
-            if cap is not None and tried > cap:
-                return None, tried
-            area = sum(areas[i] for i, _, _ in sheet.items)
-            if best is None or area > best[0] + 1e-6:
-                best = (area, sheet, left)
-        _, sheet, remaining = best
-        if not sheet.items:
-            raise AssertionError(f"part {remaining[0]} fits no empty sheet")
-        sheets.append(sheet)
-        if progress:
-            progress(len(sheets), tried)
-    return sheets, tried
+    def __init__(self, spent: float) -> None:
+        super().__init__(spent)
+        self.spent = spent
 
 
-def _fill(remaining: list[int], shapes: dict[int, RasterShape], classes: Sequence[int],
-          outline_at: Callable[[int, float, np.ndarray], np.ndarray], grid: RasterGrid,
-          rule: str) -> tuple[RasterSheet, list[int], int]:
-    """One sheet filled first-fit by one score rule: the sheet, the parts left, masks tried."""
-    sheet = RasterSheet(grid)
+def fill(sheet: RasterSheet, remaining: Sequence[int], shapes: dict[int, RasterShape], classes: Sequence[int],
+         outline_at: Callable[[int, float, np.ndarray], np.ndarray], rule: str = SCORES[0],
+         cap: int | None = None) -> tuple[list[int], int]:
+    """Fill ``sheet``, which may hold parts already, first-fit in ``remaining`` order by one score rule:
+    returns the parts left and the masks tried. Raises OutOfBudget rather than try more than ``cap``."""
     left = list(remaining)
     dead: set[int] = set()
     tried = 0
@@ -277,7 +251,10 @@ def _fill(remaining: list[int], shapes: dict[int, RasterShape], classes: Sequenc
             c = classes[i]
             if c in dead:
                 continue
-            tried += len(sheet.fitting(shapes[c]))
+            n = len(sheet.fitting(shapes[c]))
+            if cap is not None and tried + n > cap:
+                raise OutOfBudget(tried)
+            tried += n
             spot = sheet.best(shapes[c], rule)
             if spot is None:
                 dead.add(c)
@@ -285,8 +262,50 @@ def _fill(remaining: list[int], shapes: dict[int, RasterShape], classes: Sequenc
             found = (pos, i, spot)
             break
         if found is None:
-            return sheet, left, tried
+            return left, tried
         pos, i, (_, k, at) = found
         rotation = shapes[classes[i]].rotations[k]
         sheet.place(i, rotation, outline_at(i, rotation, at), at)
         del left[pos]
+
+
+def first_fit(order: Sequence[int], shapes: dict[int, RasterShape], classes: Sequence[int], areas: Sequence[float],
+              outline_at: Callable[[int, float, np.ndarray], np.ndarray], grid: RasterGrid,
+              rules: Sequence[str] = SCORES[:1], cap: int | None = None,
+              progress: Callable[[int, int], None] | None = None,
+              give_up: Callable[[list[RasterSheet], list[int]], bool] | None = None,
+              ) -> tuple[list[RasterSheet] | None, int]:
+    """Fill sheets one by one. Each sheet is filled once per score rule, each step placing the first
+    part in ``order`` that fits anywhere; the fill with the most part area (``areas[i]``) is kept.
+
+    Part i uses its class's shape ``shapes[classes[i]]``; ``outline_at(i, rotation, offset)`` is the
+    outline that a class placement gives part i, in sheet coordinates. Returns the sheets (None when
+    the run stopped rather than try more than ``cap`` rotation masks, so a bounded run stays
+    deterministic) and the masks tried. ``progress(sheets, tried)`` is called after each sheet;
+    the run also stops with None once ``give_up(sheets, remaining)`` says it is not worth going on.
+    """
+    sheets: list[RasterSheet] = []
+    tried = 0
+    remaining = list(order)
+    while remaining:
+        best = None
+        for rule in rules:
+            sheet = RasterSheet(grid)
+            try:
+                left, used = fill(sheet, remaining, shapes, classes, outline_at, rule,
+                                  None if cap is None else cap - tried)
+            except OutOfBudget as stop:
+                return None, tried + int(stop.spent)
+            tried += used
+            area = sum(areas[i] for i, _, _ in sheet.items)
+            if best is None or area > best[0] + 1e-6:
+                best = (area, sheet, left)
+        _, sheet, remaining = best
+        if not sheet.items:
+            raise AssertionError(f"part {remaining[0]} fits no empty sheet")
+        sheets.append(sheet)
+        if progress:
+            progress(len(sheets), tried)
+        if give_up is not None and remaining and give_up(sheets, remaining):
+            return None, tried
+    return sheets, tried

@@ -10,7 +10,8 @@ import numpy as np
 from occa_build.errors import UserError
 from occa_build.fabrication.nest_geometry import (Profile, candidate_rotations, canonical_pose, make_profile,
                                                   raster_rotations, rotation_matrix, transform)
-from occa_build.fabrication.nest_raster import SCORES, RasterGrid, RasterShape, first_fit
+from occa_build.fabrication.nest_raster import (SCORES, OutOfBudget, RasterGrid, RasterShape, RasterSheet, fill,
+                                                first_fit)
 from occa_build.fabrication.nest_skyline import SkylineSheet
 from occa_build.fabrication.parts import Part
 
@@ -22,6 +23,8 @@ SPACING_EPS = 0.02
 RASTER_SHARE = 1.0  # of a colour's budget the raster pass's estimated cost may take for it to run
 RASTER_WEIGHT = 1.5  # budget evaluations per raster mask tried (a coarse FFT correlation over the sheet)
 RASTER_PREP = 60  # budget evaluations per congruence class prepared for the raster pass
+POCKET_WEIGHT = 1.0  # budget evaluations per mask tried in a full sheet's pockets (most fail on the coarse grid)
+RASTER_PROBE = 3  # raster sheets filled before a pass may be given up as unable to beat the best layout
 RASTER_CELLS = 64000  # raster cells per sheet (5 mm on a 1000 x 1600 mm sheet)
 
 
@@ -241,23 +244,34 @@ def _too_big(part: Part, outline: np.ndarray, usable: tuple[float, float]) -> Un
                     f"(part spans about {max(ext):.0f} mm); split it or use larger sheets")
 
 
-def _pack(items: list[_Item], order: Sequence[int], spec: SheetSpec, u_axis: int,
-          gap_weight: float, window: int = 6) -> tuple[list[SkylineSheet], int]:
-    """Fill skyline sheets one by one, in ``order``."""
-    sheets: list[SkylineSheet] = []
-    evaluations = 0
+def _pack(items: list[_Item], order: Sequence[int], spec: SheetSpec, u_axis: int, gap_weight: float,
+          window: int = 6, kit: "_RasterKit | None" = None, cap: float | None = None) -> tuple[list[list[Slot]], float]:
+    """Fill skyline sheets one by one, in ``order``; with a raster ``kit``, each full sheet's pockets
+    are then filled from the parts left (``_RasterKit.pockets``). Returns the sheets and the
+    evaluations spent; raises OutOfBudget rather than spend more than ``cap``."""
+    sheets: list[list[Slot]] = []
+    spent = 0.0
     remaining = list(order)
     while remaining:
-        sheet, remaining, ev = _skyline_fill(items, remaining, spec, u_axis, gap_weight, window)
-        evaluations += ev
-        sheets.append(sheet)
-    return sheets, evaluations
+        left = None if cap is None else cap - spent
+        try:
+            sheet, remaining, ev = _skyline_fill(items, remaining, spec, u_axis, gap_weight, window, left)
+            spent += ev
+            slots = [(i, float(prof.rotation), off) for i, prof, off in sheet.items]
+            if kit is not None and remaining:
+                slots, remaining, ev = kit.pockets(slots, remaining, None if cap is None else cap - spent)
+                spent += ev
+        except OutOfBudget as stop:
+            raise OutOfBudget(spent + stop.spent) from None
+        sheets.append(slots)
+    return sheets, spent
 
 
 def _skyline_fill(items: list[_Item], remaining: list[int], spec: SheetSpec, u_axis: int, gap_weight: float,
-                  window: int = 6) -> tuple[SkylineSheet, list[int], int]:
+                  window: int = 6, cap: float | None = None) -> tuple[SkylineSheet, list[int], int]:
     """One skyline sheet; each step places the best of the next ``window`` fitting parts. Returns the
-    sheet, the parts left (in order) and the evaluations spent."""
+    sheet, the parts left (in order) and the evaluations spent; raises OutOfBudget rather than
+    spend more than ``cap``."""
     gap = spec.gap + SPACING_EPS
     length = spec.height if u_axis == 1 else spec.width
     depth = spec.width if u_axis == 1 else spec.height
@@ -274,6 +288,8 @@ def _skyline_fill(items: list[_Item], remaining: list[int], spec: SheetSpec, u_a
             c = items[i].cls
             if c in dead or c in seen:
                 continue
+            if cap is not None and evaluations + len(items[i].profiles) > cap:
+                raise OutOfBudget(evaluations)
             spot = sheet.best(items[i].profiles)
             evaluations += len(items[i].profiles)
             if spot is None:
@@ -307,37 +323,107 @@ def _orders(items: list[_Item]) -> list[list[int]]:
     return [by_area, by_bend, by_len]
 
 
+@dataclass
+class _RasterKit:
+    """A colour's raster grid and every congruence class's rotation masks, made once and shared by
+    the raster pass, the pocket fill and the repacking of the last sheets."""
+
+    items: list[_Item]
+    grid: RasterGrid
+    shapes: dict[int, RasterShape]
+
+    @classmethod
+    def make(cls, items: list[_Item], spec: SheetSpec, u_axis: int) -> "_RasterKit":
+        gap = spec.gap + SPACING_EPS
+        grid = RasterGrid.make(spec.width, spec.height, spec.margin, gap, raster_cell(spec), u_axis)
+        shapes = {c: RasterShape.make(items[c].part.outline,
+                                      raster_rotations(items[c].part.outline, spec.rotation, spec.rotation_step, u_axis),
+                                      grid, gap) for c in sorted({it.cls for it in items})}
+        return cls(items, grid, shapes)
+
+    @staticmethod
+    def cost(items: list[_Item]) -> int:
+        """Budget evaluations that making the kit is charged."""
+        return len({it.cls for it in items}) * RASTER_PREP
+
+    @property
+    def complete(self) -> bool:
+        """Whether every class has a raster rotation (a part that fits only at an angle the raster
+        does not try leaves the raster out)."""
+        return all(s.rotations for s in self.shapes.values())
+
+    @property
+    def classes(self) -> list[int]:
+        return [it.cls for it in self.items]
+
+    def outline_at(self, i: int, rotation: float, offset: np.ndarray) -> np.ndarray:
+        return outline_of(self.items, i, rotation, offset)
+
+    def pockets(self, slots: list[Slot], left: list[int], cap: float | None = None) -> tuple[list[Slot], list[int], float]:
+        """A full sheet's free pockets (the inside of a bend, say, which a skyline cannot reach)
+        filled first-fit from ``left``, largest first: the sheet's slots, the parts left in their
+        order and the evaluations spent; raises OutOfBudget rather than spend more than ``cap``."""
+        sheet = RasterSheet(self.grid)
+        for i, rotation, off in slots:
+            sheet.place(i, rotation, self.outline_at(i, rotation, off), off)
+        order = sorted(left, key=lambda i: (-round(self.items[i].area, 1), self.items[i].part.id))
+        masks = None if cap is None else int(cap // POCKET_WEIGHT)
+        try:
+            rest, tried = fill(sheet, order, self.shapes, self.classes, self.outline_at, SCORES[0], masks)
+        except OutOfBudget as stop:
+            raise OutOfBudget(stop.spent * POCKET_WEIGHT) from None
+        kept = set(rest)
+        return ([(i, float(r), off) for i, r, off in sheet.items], [i for i in left if i in kept],
+                tried * POCKET_WEIGHT)
+
+    def first_fit(self, order: Sequence[int], rules: Sequence[str], cap: float | None = None,
+                  progress: Callable[[int, int], None] | None = None,
+                  bound: int | None = None) -> tuple[list[list[Slot]] | None, float]:
+        """Raster first-fit sheets of the parts in ``order`` (see ``first_fit``): the sheets, None when
+        the run would pass ``cap`` or, at the mean fill of its first sheets, need more than ``bound``
+        sheets, and the evaluations spent."""
+        areas = [it.area for it in self.items]
+
+        def hopeless(sheets: list[RasterSheet], left: list[int]) -> bool:
+            if bound is None or len(sheets) < RASTER_PROBE:
+                return False
+            filled = sum(areas[i] for s in sheets for i, _, _ in s.items)
+            return len(sheets) * (1 + sum(areas[i] for i in left) / max(filled, 1e-9)) > bound + 0.5
+
+        sheets, tried = first_fit(order, self.shapes, self.classes, areas, self.outline_at, self.grid, rules,
+                                  None if cap is None else int(cap / RASTER_WEIGHT), progress, hopeless)
+        slots = None if sheets is None else [[(i, float(r), off) for i, r, off in sh.items] for sh in sheets]
+        return slots, tried * RASTER_WEIGHT
+
+
 def _raster(items: list[_Item], spec: SheetSpec, u_axis: int, budget: int,
-            progress: Callable[[float, int], None] | None = None) -> tuple[list[list[Slot]] | None, int]:
+            progress: Callable[[float, int], None] | None = None,
+            kit: _RasterKit | None = None, bound: int | None = None) -> tuple[list[list[Slot]] | None, int]:
     """One raster first-fit pass, largest parts first, each sheet filled by as many score rules as
     ``RASTER_SHARE`` of the budget affords by estimate: the sheets and the evaluations spent. The
     sheets are None when not even one rule is affordable, when the pass runs over the budget or
     (never expected) when the exact check finds its layout too tight. ``progress(spent, sheets)``
-    follows it sheet by sheet."""
-    gap = spec.gap + SPACING_EPS
-    grid = RasterGrid.make(spec.width, spec.height, spec.margin, gap, raster_cell(spec), u_axis)
+    follows it sheet by sheet. A ``kit`` made beforehand is used, and its cost not charged again. With
+    a ``bound`` (the sheets of the best layout so far), a pass that will not beat it is given up."""
     reps = sorted({it.cls for it in items})
-    turns = {c: raster_rotations(items[c].part.outline, spec.rotation, spec.rotation_step, u_axis) for c in reps}
+    turns = sum(len(raster_rotations(items[c].part.outline, spec.rotation, spec.rotation_step, u_axis)) for c in reps)
     usable = (spec.width - 2 * spec.margin) * (spec.height - 2 * spec.margin)
     sheets_low = np.ceil(sum(it.area for it in items) / usable)
-    prep = len(reps) * RASTER_PREP
-    per_rule = RASTER_WEIGHT * sheets_low * sum(len(t) for t in turns.values())
+    prep = 0 if kit is not None else _RasterKit.cost(items)
+    per_rule = RASTER_WEIGHT * sheets_low * turns
     rules = SCORES[:int(np.clip((RASTER_SHARE * budget - prep) // max(per_rule, 1.0), 0, len(SCORES)))]
     if len(items) < 2 or not rules:
         return None, 0
-    shapes = {c: RasterShape.make(items[c].part.outline, turns[c], grid, gap) for c in reps}
-    if any(not shapes[c].rotations for c in reps):
-        return None, prep  # a part that fits only at a rotation the raster pass does not try
+    kit = kit or _RasterKit.make(items, spec, u_axis)
+    if not kit.complete:
+        return None, prep
     order = sorted(range(len(items)), key=lambda i: (-round(items[i].area, 1), items[i].part.id))
-    run = first_fit(order, shapes, [it.cls for it in items], [it.area for it in items],
-                    lambda i, r, off: outline_of(items, i, r, off), grid,
-                    rules, int((budget - prep) / RASTER_WEIGHT),
-                    None if progress is None else lambda n, tried: progress(prep + tried * RASTER_WEIGHT, n))
-    sheets, tried = run
-    spent = prep + int(tried * RASTER_WEIGHT)
-    if sheets is None:
+    slots, tried = kit.first_fit(order, rules, budget - prep,
+                                 None if progress is None else lambda n, masks: progress(prep + masks * RASTER_WEIGHT, n),
+                                 bound)
+    spent = prep + int(tried)
+    if slots is None:
         return None, spent
-    slots = [[(i, r, off) for i, r, off in sh.items] for sh in sheets]
     return (slots if _spaced(items, slots, spec) else None), spent
 
 
@@ -365,11 +451,6 @@ def outline_of(items: list[_Item], i: int, rotation: float, offset: np.ndarray) 
     return items[i].placement(items[items[i].cls], 0, rotation, offset).apply(items[i].part.outline)
 
 
-def _slots(sheets: list[SkylineSheet]) -> list[list[Slot]]:
-    """Skyline sheets as slots."""
-    return [[(i, float(prof.rotation), off) for i, prof, off in s.items] for s in sheets]
-
-
 def _cost(sheets: list[list[Slot]], items: list[_Item]) -> tuple[int, float]:
     """Fewer sheets first, then fuller early sheets (emptier last sheet)."""
     fills = np.array([sum(items[i].area for i, _, _ in s) for s in sheets])
@@ -380,56 +461,144 @@ def _sheets(n: int) -> str:
     return f"{n} sheet" if n == 1 else f"{n} sheets"
 
 
+TAIL_SIZES = (2, 3, 4, 6, 8)  # how many of the emptiest sheets are repacked together, smallest first
+KIT_SHARE = 0.25  # of a colour's budget that making the raster kit may take for it to be made
+POCKET_COST = 2.2  # a skyline pass with pocket filling costs about this many plain passes (Occa: 2.1 to 2.4)
+
+
+def _repack_tail(items: list[_Item], sheets: list[list[Slot]], spec: SheetSpec, u_axis: int, kit: _RasterKit,
+                 variants: Sequence[tuple[Sequence[int], float]], cap: float,
+                 progress: Callable[[float, int], None] | None = None) -> tuple[list[list[Slot]], float]:
+    """Fewer sheets for the emptiest ones. The parts of the k emptiest sheets (k from TAIL_SIZES)
+    are packed again, by a raster first-fit and by a skyline pass with pocket filling for each
+    (order, gap weight) of ``variants``; the best repack that needs fewer than k sheets replaces
+    them (fullest first, after the others) and k starts again from the smallest. Returns the sheets
+    and the evaluations spent; stops rather than spend more than ``cap``."""
+    sheets = list(sheets)
+    spent = 0.0
+    step = 0
+    while step < len(TAIL_SIZES) and TAIL_SIZES[step] <= len(sheets):
+        k = TAIL_SIZES[step]
+        fills = [sum(items[i].area for i, _, _ in s) for s in sheets]
+        low = set(np.argsort(fills, kind="stable")[:k].tolist())
+        pool = [i for j in sorted(low) for i, _, _ in sheets[j]]
+        member = set(pool)
+        found: list[list[Slot]] | None = None
+        try:
+            order = sorted(pool, key=lambda i: (-round(items[i].area, 1), items[i].part.id))
+            found, ev = kit.first_fit(order, SCORES[:1], cap - spent)
+            spent += ev
+            if found is None:
+                break
+            for order, weight in variants:
+                packed, ev = _pack(items, [i for i in order if i in member], spec, u_axis, weight, kit=kit,
+                                   cap=cap - spent)
+                spent += ev
+                if _cost(packed, items) < _cost(found, items):
+                    found = packed
+        except OutOfBudget as stop:
+            spent += stop.spent
+            break
+        finally:
+            if progress:
+                progress(spent, len(sheets))
+        if len(found) < k and _spaced(items, found, spec):
+            found.sort(key=lambda s: -sum(items[i].area for i, _, _ in s))
+            sheets = [s for j, s in enumerate(sheets) if j not in low] + found
+            step = 0
+        else:
+            step += 1
+    return sheets, spent
+
+
 def _nest_colour(parts: Sequence[Part], spec: SheetSpec, budget: int, progress: Progress | None,
                  label: str) -> tuple[list[list[Slot]], list[_Item], list[Unplaced], int]:
-    """Best packing of one colour within an evaluation budget: a raster first-fit pass when the budget
-    affords it, then skyline passes and a local search with the rest; the cheaper layout wins."""
+    """Best packing of one colour within an evaluation budget, in stages that each run only if the
+    rest of the budget affords them: a skyline pass (which always runs); a raster first-fit pass,
+    given up once it will not beat it; skyline passes in more orders, leaving room for the next
+    stage; the best pass again with its sheets' pockets filled; the emptiest sheets of the best
+    layout so far repacked together; a local search over skyline orders with what is left. The
+    raster stages (the raster pass, pocket filling, repacking) are not charged for the first pass,
+    so a colour spends at most its budget plus that pass. The cheapest layout wins."""
     u_axis = 1 if spec.height >= spec.width else 0
     items, bad = _prepare(parts, spec, u_axis)
     if not items:
         return [], items, bad, 0
-    rng = np.random.default_rng(20230)
-    raster, spent = _raster(items, spec, u_axis, budget, None if progress is None else
-                            lambda used, n: progress(min(1.0, used / budget), f"{label}raster pass, {_sheets(n)} filled"))
+
+    def report(stage: str, used: float, n: int) -> None:
+        if progress:
+            progress(min(1.0, used / budget), f"{label}{stage}, best {_sheets(n)}")
+
+    spent = 0.0
     best = None
     candidates = [(o, w) for w in (1.0, 2.0, 4.0) for o in _orders(items)]
-    costs: list[int] = []  # evaluations of each skyline pass so far: the next one costs about their mean
-    for order, weight in candidates:
-        if costs and spent + np.mean(costs) > budget:
-            break
+    costs: list[float] = []  # evaluations of each skyline pass so far: the next one costs about their mean
+
+    def skyline(order: Sequence[int], weight: float) -> tuple[int, float]:
+        nonlocal spent, best
         sheets, ev = _pack(items, order, spec, u_axis, weight)
         spent += ev
         costs.append(ev)
-        cost = _cost(_slots(sheets), items)
+        cost = _cost(sheets, items)
         if best is None or cost < best[0]:
             best = (cost, sheets, order, weight)
-        if progress:
-            progress(min(1.0, spent / budget), f"{label}skyline search, best {_sheets(len(best[1]))}")
+        report("skyline search", spent, len(best[1]))
+        return cost
+
+    skyline(*candidates[0])
+    limit = budget + costs[0]  # the raster stages' allowance: the first pass is not charged to them
+    found: list[list[list[Slot]]] = []  # layouts besides the skyline search's best
+    kit = None
+    prep = _RasterKit.cost(items)
+    if len(items) > 1 and prep <= KIT_SHARE * budget and spent + prep <= limit:
+        kit = _RasterKit.make(items, spec, u_axis)
+        spent += prep
+        kit = kit if kit.complete else None
+    if kit is not None:
+        before = spent
+        raster, ev = _raster(items, spec, u_axis, int(limit - spent), None if progress is None else
+                             lambda used, n: progress(min(1.0, (before + used) / budget),
+                                                      f"{label}raster pass, {_sheets(n)} filled"),
+                             kit=kit, bound=len(best[1]))
+        spent += ev
+        found += [raster] if raster is not None else []
+    for order, weight in candidates[1:]:
+        if spent + np.mean(costs) > budget or spent + (1 + POCKET_COST * (kit is not None)) * np.mean(costs) > limit:
+            break
+        skyline(order, weight)
+
+    def best_layout() -> list[list[Slot]]:
+        return min([best[1], *found], key=lambda s: _cost(s, items))
+
+    if kit is not None and spent + POCKET_COST * np.mean(costs) <= limit:
+        try:
+            filled, ev = _pack(items, best[2], spec, u_axis, best[3], kit=kit, cap=limit - spent)
+            spent += ev
+            found += [filled] if _spaced(items, filled, spec) else []
+        except OutOfBudget as stop:
+            spent += stop.spent
+        report("pocket filling", spent, len(best_layout()))
+    if kit is not None and spent < limit:
+        before = spent
+        tail, ev = _repack_tail(items, best_layout(), spec, u_axis, kit, [best[2:]], limit - spent,
+                                lambda used, n: report("repacking the emptiest sheets", before + used, n))
+        spent += ev
+        found.append(tail)
     usable = (spec.width - 2 * spec.margin) * (spec.height - 2 * spec.margin)
     lower = int(np.ceil(sum(it.area for it in items) / usable - 1e-9))
+    rng = np.random.default_rng(20230)
     stall = 0
     while spent + np.mean(costs) <= budget and len(items) > 1 and len(best[1]) > lower and stall < STALL_LIMIT:
         cost0, sheets0, order0, weight = best
         order = list(order0)
-        last = {i for i, _, _ in sheets0[-1].items}
+        last = {i for i, _, _ in sheets0[-1]}
         movers = [k for k, i in enumerate(order) if i in last] or list(range(len(order)))
         a = int(movers[rng.integers(len(movers))])
         b = int(rng.integers(len(order)))
         item = order.pop(a)
         order.insert(min(b, a), item)
-        sheets, ev = _pack(items, order, spec, u_axis, weight)
-        spent += ev
-        costs.append(ev)
-        cost = _cost(_slots(sheets), items)
-        stall = 0 if cost[0] < cost0[0] else stall + 1
-        if cost < cost0:
-            best = (cost, sheets, order, weight)
-        if progress:
-            progress(min(1.0, spent / budget), f"{label}skyline search, best {_sheets(len(best[1]))}")
-    slots = _slots(best[1])
-    if raster is not None and _cost(raster, items) < _cost(slots, items):
-        slots = raster
-    return slots, items, bad, spent
+        stall = 0 if skyline(order, weight)[0] < cost0[0] else stall + 1
+    return best_layout(), items, bad, int(spent)
 
 
 def sheet_layouts(sheets: list[list[Slot]], items: list[_Item], colour: str, spec: SheetSpec,

@@ -89,16 +89,17 @@ def test_coarse_rejection_never_drops_a_free_position():
 
 @pytest.mark.parametrize("make", [lambda: bent_strips(12), lambda: occa_like(seed=6, n_inner=12, n_outer=20)])
 def test_nest_keeps_the_better_of_raster_and_skyline(monkeypatch, make):
-    """Bent strips are a set where the raster pass wins (it drops arms into bends); on Occa-like
-    bands the skyline is at least as good."""
+    """Bent strips are a set where the raster pass beats plain skyline passes (it drops arms into
+    bends); on Occa-like bands the skyline is at least as good. The nester never does worse than
+    either on its own."""
     parts = make()
     spec = SheetSpec(rotation="free", spacing=5.0, time_budget=1.0)
     both = nest(parts, spec)
     check_layout(parts, both, spec)
     raster = raster_result(parts, spec, int(spec.time_budget * nesting.EVALUATIONS_PER_SECOND))
-    monkeypatch.setattr(nesting, "RASTER_SHARE", 0.0)
+    monkeypatch.setattr(nesting, "KIT_SHARE", 0.0)
     skyline = nest(parts, spec)
-    assert len(both.sheets) == min(len(skyline.sheets), len(raster.sheets))
+    assert len(both.sheets) <= min(len(skyline.sheets), len(raster.sheets))
     if parts[0].id.startswith("V-"):
         assert len(raster.sheets) < len(skyline.sheets)
 
@@ -156,3 +157,54 @@ def test_progress_follows_the_raster_pass_and_never_goes_back():
     fracs = [f for f, _ in seen]
     assert any(m == "outer: raster pass, 1 sheet filled" for _, m in seen), seen[:3]
     assert fracs[-1] == 1.0 and all(b >= a - 1e-12 for a, b in zip(fracs, fracs[1:]))
+
+
+def _c_and_square():
+    """A closed C almost as big as the usable sheet, its mouth 100 mm wide, and a 300 mm square that
+    fits only inside it."""
+    from occa_build.fabrication.parts import Part
+
+    u = np.array([[0, 0], [1500, 0], [1500, 900], [800, 900], [800, 800], [1400, 800], [1400, 100], [100, 100],
+                  [100, 800], [700, 800], [700, 900], [0, 900]], float)
+    sq = np.array([[0, 0], [300, 0], [300, 300], [0, 300]], float)
+    none = np.zeros((0, 2))
+    return [Part("C-1", "outer", u, none, np.zeros(0), np.zeros(0, int)),
+            Part("S-1", "outer", sq + 2000.0, none, np.zeros(0), np.zeros(0, int))]
+
+
+def test_pocket_filling_puts_a_part_inside_another_that_the_skyline_cannot_reach():
+    """The skyline reaches into a bend only from above, never through a narrow mouth; the pocket
+    filling puts the square inside the C."""
+    parts = _c_and_square()
+    spec = SheetSpec(rotation="free", spacing=5.0)
+    items, _ = nesting._prepare(parts, spec, 1)
+    plain, _ = nesting._pack(items, [0, 1], spec, 1, 1.0)
+    kit = nesting._RasterKit.make(items, spec, 1)
+    filled, spent = nesting._pack(items, [0, 1], spec, 1, 1.0, kit=kit)
+    assert len(plain) == 2 and len(filled) == 1
+    assert sorted(i for s in filled for i, _, _ in s) == [0, 1]
+    assert nesting._spaced(items, filled, spec) and spent > 0
+    result = NestResult(tuple(nesting.sheet_layouts(filled, items, "outer", spec)), (), 0)
+    check_layout(parts, result, spec)
+    with pytest.raises(nest_raster.OutOfBudget) as stop:
+        nesting._pack(items, [0, 1], spec, 1, 1.0, kit=kit, cap=spent - 1)
+    assert stop.value.spent <= spent - 1
+
+
+def test_emptiest_sheets_are_repacked_into_fewer_within_the_cap():
+    """Eight short strips, each alone on a sheet: repacking the emptiest sheets together merges them,
+    keeps every part once and the spacing, and never spends more than its cap."""
+    parts = [strip_part(f"W-{k:02d}", "outer", 500 + 40 * k, 60) for k in range(8)]
+    spec = SheetSpec(rotation="free", spacing=5.0)
+    items, _ = nesting._prepare(parts, spec, 1)
+    alone = [nesting._pack(items, [i], spec, 1, 1.0)[0][0] for i in range(len(items))]
+    kit = nesting._RasterKit.make(items, spec, 1)
+    variants = [(list(range(len(items))), 1.0)]
+    merged, spent = nesting._repack_tail(items, alone, spec, 1, kit, variants, 10 ** 9)
+    assert len(merged) == 1
+    assert sorted(i for s in merged for i, _, _ in s) == list(range(len(items)))
+    assert nesting._spaced(items, merged, spec)
+    for cap in (0, spent // 3):
+        some, used = nesting._repack_tail(items, alone, spec, 1, kit, variants, cap)
+        assert used <= cap and len(some) >= len(merged)
+        assert sorted(i for s in some for i, _, _ in s) == list(range(len(items)))
