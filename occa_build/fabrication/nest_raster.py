@@ -24,6 +24,7 @@ COARSE = 4  # fine cells per coarse cell side in the quick rejection pass
 FFT_WORKERS = 1  # scipy.fft threads: the executor already runs tasks side by side
 _SAG = 1.0 / np.cos(np.pi / (4 * QUAD_SEGS))  # shapely's buffer is inscribed; this circumscribes it
 _SUBPIXEL = 4  # cv2.fillPoly fixed-point bits
+_BLOCK = np.ones((SUB, SUB), np.uint8)
 
 
 @dataclass(frozen=True)
@@ -62,15 +63,17 @@ class RasterGrid:
         fine = np.zeros(((hi[1] - lo[1]) * SUB, (hi[0] - lo[0]) * SUB), np.uint8)
         pts = np.round((sub - lo * SUB - 0.5) * (1 << _SUBPIXEL)).astype(np.int32)
         cv2.fillPoly(fine, [pts], 255, lineType=cv2.LINE_8, shift=_SUBPIXEL)
-        block = cv2.resize(fine, (int(hi[0] - lo[0]), int(hi[1] - lo[1])), interpolation=cv2.INTER_AREA) > 0
+        block = cv2.dilate(fine, _BLOCK, anchor=(0, 0))[::SUB, ::SUB] > 0  # any marked sub-cell in each cell
         out[lo[1]:hi[1], lo[0]:hi[0]] |= block.astype(np.uint8)
 
 
 def depth(cells: np.ndarray) -> float:
-    """Largest exact Euclidean distance (in cells) from a marked cell to an unmarked one or the edge.
-    A mask fits inside a free region only if its depth is no greater than the region's."""
+    """Largest chamfer distance (5 x 5 mask, in cells) from a marked cell to an unmarked one or the
+    edge. A mask fits inside a free region only if its depth is no greater than the region's: any
+    distance to a set shrinks as the set grows, and the chamfer one is four times quicker than
+    the exact Euclidean one."""
     padded = np.pad(cells.astype(np.uint8), 1)
-    return float(cv2.distanceTransform(padded, cv2.DIST_L2, cv2.DIST_MASK_PRECISE).max())
+    return float(cv2.distanceTransform(padded, cv2.DIST_L2, cv2.DIST_MASK_5).max())
 
 
 def _ring(outline: np.ndarray, distance: float) -> np.ndarray:
