@@ -208,3 +208,19 @@ def test_emptiest_sheets_are_repacked_into_fewer_within_the_cap():
         some, used = nesting._repack_tail(items, alone, spec, 1, kit, variants, cap)
         assert used <= cap and len(some) >= len(merged)
         assert sorted(i for s in some for i, _, _ in s) == list(range(len(items)))
+
+
+def test_raster_pass_is_given_up_only_when_it_cannot_beat_the_bound():
+    """At the mean fill of its first sheets, a pass that needs about n sheets is given up against a
+    bound well below n and completes against a bound above it."""
+    parts = occa_like(seed=6, n_inner=0, n_outer=90)
+    spec = SheetSpec(rotation="free")
+    items, _ = nesting._prepare(parts, spec, 1)
+    kit = nesting._RasterKit.make(items, spec, 1)
+    order = sorted(range(len(items)), key=lambda i: -items[i].area)
+    full, spent = kit.first_fit(order, nest_raster.SCORES[:1])
+    assert full is not None and len(full) > nesting.RASTER_PROBE
+    quit_, used = kit.first_fit(order, nest_raster.SCORES[:1], bound=nesting.RASTER_PROBE - 1)
+    assert quit_ is None and used < spent
+    kept, _ = kit.first_fit(order, nest_raster.SCORES[:1], bound=2 * len(full))
+    assert kept is not None and [[i for i, _, _ in s] for s in kept] == [[i for i, _, _ in s] for s in full]
