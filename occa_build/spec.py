@@ -330,6 +330,11 @@ class Sheet(Section):
     )
     rotation_step: float = Field(15.0, gt=0, le=180, description="Rotation step in degrees for 'steps'.")
     time_budget: float = Field(30.0, gt=0, le=3600, description="Seconds the nester may spend.")
+    compaction: float = Field(
+        0.0, ge=0, le=3600,
+        description="Seconds more for sparrow to empty the emptiest sheets, by laying out other sheets afresh "
+        "with their parts: fewer sheets for more time (0 = off). Like time_budget, a deterministic budget.",
+    )
 
 
 class Rivets(Section):

@@ -330,7 +330,8 @@ def _sheet_spec(p: Any, cutter: Any) -> Any:
 
     sh = p.sheet
     return SheetSpec(width=sh.width, height=sh.height, margin=sh.margin, spacing=sh.spacing, kerf=cutter.gap,
-                     rotation=sh.rotation, rotation_step=sh.rotation_step, time_budget=sh.time_budget)
+                     rotation=sh.rotation, rotation_step=sh.rotation_step, time_budget=sh.time_budget,
+                     compaction=sh.compaction)
 
 
 def _nest_data(res: Any) -> dict:
@@ -616,8 +617,8 @@ TASKS: tuple[Task, ...] = (
                 "tags"),
          deps=("subdivided", "relaxed", "splices"), libs=("numpy", "shapely", "trimesh"),
          doc="strips, layers, rivets, tags, unrolled parts with closure tabs and splices", cost=1.5),
-    *(Task(f"nest_{c}", fn, version=7, reads=NEST_READS, deps=("fabrication",),
-           libs=("numpy", "scipy", "shapely", "opencv-contrib-python-headless"),
+    *(Task(f"nest_{c}", fn, version=8, reads=NEST_READS, deps=("fabrication",),
+           libs=("numpy", "scipy", "shapely", "opencv-contrib-python-headless", "spyrrow"),
            doc=f"true-shape nesting of the {c} parts", cost=cost)
       for c, fn, cost in zip(COLOURS, (nest_inner, nest_outer), (6.0, 5.5))),
     Task("nesting", nesting, version=6, reads=("material",), deps=tuple(f"nest_{c}" for c in COLOURS),

@@ -8,6 +8,7 @@ from typing import Callable, Iterable, Literal, Sequence
 import numpy as np
 
 from occa_build.errors import UserError
+from occa_build.fabrication import nest_sparrow
 from occa_build.fabrication.nest_geometry import (Profile, candidate_rotations, canonical_pose, make_profile,
                                                   raster_rotations, rotation_matrix, transform)
 from occa_build.fabrication.nest_raster import (SCORES, OutOfBudget, RasterGrid, RasterShape, RasterSheet, fill,
@@ -50,6 +51,7 @@ class SheetSpec:
     rotation_step: float = 15.0
     time_budget: float = 30.0
     resolution: float = 1.0
+    compaction: float = 0.0  # seconds more for sparrow to empty sheets (0: off)
 
     @property
     def gap(self) -> float:
@@ -65,8 +67,8 @@ class SheetSpec:
             raise NestingError(f"sheet.rotation must be 'free', 'steps' or 'locked', not {self.rotation!r}")
         if self.rotation == "steps" and not 0 < self.rotation_step <= 180:
             raise NestingError(f"sheet.rotation_step must be in (0, 180], got {self.rotation_step:g}")
-        if self.spacing < 0 or self.kerf < 0 or self.time_budget <= 0 or self.resolution <= 0:
-            raise NestingError("sheet spacing/kerf must be >= 0, time_budget and resolution > 0")
+        if self.spacing < 0 or self.kerf < 0 or self.compaction < 0 or self.time_budget <= 0 or self.resolution <= 0:
+            raise NestingError("sheet spacing/kerf/compaction must be >= 0, time_budget and resolution > 0")
 
 
 @dataclass(frozen=True)
@@ -511,15 +513,132 @@ def _repack_tail(items: list[_Item], sheets: list[list[Slot]], spec: SheetSpec, 
     return sheets, spent
 
 
+SPARROW_CALL = (10000, 11)  # budget evaluations per sparrow attempt: base and per vertex (Occa: 1.1 s, 21 % succeed)
+SPARROW_GRID = 5.0  # degrees between the angles sparrow may try in 'free' rotation
+ELIM_CANDIDATES = 6  # emptiest sheets that the elimination tries to empty
+ELIM_TARGETS = 8  # emptiest other sheets tried for each of their parts
+
+
+class _Sparrow:
+    """Whole sheets laid out afresh by sparrow, in the sheet frame: its strip runs along the sheet's
+    long usable side (u) and is as wide as the short one."""
+
+    def __init__(self, items: list[_Item], spec: SheetSpec, u_axis: int) -> None:
+        self.items, self.spec = items, spec
+        usable = (spec.width - 2 * spec.margin, spec.height - 2 * spec.margin)
+        self.strip = (usable[u_axis], usable[1 - u_axis])
+        self.turn = 90.0 if u_axis == 1 else 0.0  # strip x runs along sheet y
+        self.origin = np.array([spec.margin + usable[0], spec.margin] if u_axis == 1 else [spec.margin, spec.margin])
+        self.angles: dict[int, list[float]] = {}
+
+    def _angles(self, i: int, now: float) -> list[float]:
+        """Strip-frame angles part i may take: the rotation rule's (a SPARROW_GRID grid when free),
+        the angles that lay it along or across the sheet, and where it is now."""
+        it = self.items[i]
+        if i not in self.angles:
+            spec = self.spec
+            if spec.rotation == "locked":
+                sheet = [0.0, 180.0]
+            elif spec.rotation == "steps":
+                sheet = list(np.arange(0.0, 360.0 - 1e-9, spec.rotation_step))
+            else:
+                own = [(p.rotation - it.delta) % 360.0 for p in self.items[it.cls].profiles]
+                sheet = [*np.arange(0.0, 360.0 - 1e-9, SPARROW_GRID), *own]
+            self.angles[i] = [a - self.turn for a in sheet]
+        return nest_sparrow.strip_orientations(it.part.outline, [*self.angles[i], now - self.turn], self.strip)
+
+    def attempt(self, slots: list[Slot], extra: int) -> tuple[list[int], list[list[float]], float]:
+        """The parts of an attempt to add part ``extra`` to a sheet, their strip angles and its cost
+        in budget evaluations (sparrow's time grows with the vertices)."""
+        turns = {i: (r - self.items[i].delta) % 360.0 for i, r, _ in slots}
+        members = [i for i, _, _ in slots] + [extra]
+        oris = [self._angles(i, turns.get(i, self.turn)) for i in members]
+        base, per_vertex = SPARROW_CALL
+        return members, oris, float(base + per_vertex * sum(len(self.items[i].part.outline) for i in members))
+
+    def sheet(self, members: list[int], oris: list[list[float]]) -> list[Slot] | None:
+        """Parts ``members`` at strip angles ``oris`` laid out on one sheet, or None if sparrow finds
+        no room."""
+        if not all(oris):
+            return None
+        poses = nest_sparrow.lay_out([self.items[i].part.outline for i in members], oris, self.strip,
+                                     self.spec.gap + SPACING_EPS)
+        if poses is None:
+            return None
+        out = []
+        lift = rotation_matrix(self.turn)
+        for i, (theta, t) in zip(members, poses):
+            it = self.items[i]
+            turn = (theta + self.turn) % 360.0
+            at = lift @ t + self.origin
+            rotation = (turn + it.delta) % 360.0
+            off = at + rotation_matrix(turn) @ it.centre - rotation_matrix(rotation) @ self.items[it.cls].centre
+            out.append((i, rotation, off))
+        return out if _spaced(self.items, [out], self.spec) else None
+
+
+def _eliminate(items: list[_Item], sheets: list[list[Slot]], spec: SheetSpec, u_axis: int, cap: float,
+               progress: Callable[[float, int], None] | None = None) -> tuple[list[list[Slot]], float]:
+    """One sheet fewer, again and again: each part of one of the ELIM_CANDIDATES emptiest sheets
+    (those whose largest part is smallest first: the likeliest to empty), largest part first, joins
+    one of the ELIM_TARGETS emptiest other sheets that sparrow can lay out afresh with it; a sheet
+    whose parts all find a place is dropped. Returns the sheets and the evaluations spent; stops
+    rather than spend more than ``cap`` (see SPARROW_CALL)."""
+    sparrow = _Sparrow(items, spec, u_axis)
+    usable = (spec.width - 2 * spec.margin) * (spec.height - 2 * spec.margin)
+    sheets = list(sheets)
+    spent = 0.0
+    failed: set[tuple[frozenset[int], int]] = set()
+
+    def fill(slots: list[Slot]) -> float:
+        return sum(items[i].area for i, _, _ in slots)
+
+    while len(sheets) > 1:
+        fills = [fill(s) for s in sheets]
+        emptiest = np.argsort(fills, kind="stable")[:ELIM_CANDIDATES].tolist()
+        largest = {e: max(items[i].area for i, _, _ in sheets[e]) for e in emptiest}
+        for e in sorted(emptiest, key=lambda e: (round(largest[e], 1), fills[e], e)):
+            trial: dict[int, list[Slot]] = {}
+            movers = sorted((i for i, _, _ in sheets[e]), key=lambda i: (-round(items[i].area, 1), items[i].part.id))
+            for i in movers:
+                now = {j: trial.get(j, s) for j, s in enumerate(sheets) if j != e}
+                targets = sorted((j for j in now if fill(now[j]) + items[i].area <= usable),
+                                 key=lambda j: (fill(now[j]), j))
+                for j in targets[:ELIM_TARGETS]:
+                    key = (frozenset(k for k, _, _ in now[j]), i)
+                    if key in failed:
+                        continue
+                    members, oris, cost = sparrow.attempt(now[j], i)
+                    if spent + cost > cap:
+                        return sheets, spent
+                    spent += cost
+                    laid = sparrow.sheet(members, oris)
+                    if progress:
+                        progress(spent, len(sheets))
+                    if laid is not None:
+                        trial[j] = laid
+                        break
+                    failed.add(key)
+                else:
+                    break
+            else:
+                sheets = [trial.get(j, s) for j, s in enumerate(sheets) if j != e]
+                break
+        else:
+            break
+    return sheets, spent
+
+
 def _nest_colour(parts: Sequence[Part], spec: SheetSpec, budget: int, progress: Progress | None,
-                 label: str) -> tuple[list[list[Slot]], list[_Item], list[Unplaced], int]:
+                 label: str, compaction: int = 0) -> tuple[list[list[Slot]], list[_Item], list[Unplaced], int]:
     """Best packing of one colour within an evaluation budget, in stages that each run only if the
     rest of the budget affords them: a skyline pass (which always runs); a raster first-fit pass,
     given up once it will not beat it; skyline passes in more orders, leaving room for the next
     stage; the best pass again with its sheets' pockets filled; the emptiest sheets of the best
     layout so far repacked together; a local search over skyline orders with what is left. The
     raster stages (the raster pass, pocket filling, repacking) are not charged for the first pass,
-    so a colour spends at most its budget plus that pass. The cheapest layout wins."""
+    so a colour spends at most its budget plus that pass. With a ``compaction`` budget, sheets are
+    then emptied by sparrow (``_eliminate``). The cheapest layout wins."""
     u_axis = 1 if spec.height >= spec.width else 0
     items, bad = _prepare(parts, spec, u_axis)
     if not items:
@@ -527,7 +646,7 @@ def _nest_colour(parts: Sequence[Part], spec: SheetSpec, budget: int, progress: 
 
     def report(stage: str, used: float, n: int) -> None:
         if progress:
-            progress(min(1.0, used / budget), f"{label}{stage}, best {_sheets(n)}")
+            progress(min(1.0, used / (budget + compaction)), f"{label}{stage}, best {_sheets(n)}")
 
     spent = 0.0
     best = None
@@ -598,6 +717,12 @@ def _nest_colour(parts: Sequence[Part], spec: SheetSpec, budget: int, progress: 
         item = order.pop(a)
         order.insert(min(b, a), item)
         stall = 0 if skyline(order, weight)[0] < cost0[0] else stall + 1
+    if compaction > 0 and len(best_layout()) > 1:
+        before = spent
+        fewer, ev = _eliminate(items, best_layout(), spec, u_axis, compaction,
+                               lambda used, n: report("sparrow compaction", before + used, n))
+        spent += ev
+        found.append(fewer)
     return best_layout(), items, bad, int(spent)
 
 
@@ -634,13 +759,17 @@ def colour_budget(parts: Sequence[Part], spec: SheetSpec, colour: str, max_evalu
 
 def nest_colour(parts: Iterable[Part], spec: SheetSpec, colour: str, progress: Progress | None = None,
                 max_evaluations: int | None = None, label: str | None = None) -> NestResult:
-    """The sheets of one colour of ``parts`` (numbered from 0) within that colour's budget share; the
-    colours of a set are independent, so they can be nested side by side and joined by ``merge``.
-    Progress messages start with ``label`` (default: the colour and a colon)."""
+    """The sheets of one colour of ``parts`` (numbered from 0) within that colour's budget share (and
+    its share of ``spec.compaction``); the colours of a set are independent, so they can be nested
+    side by side and joined by ``merge``. Progress messages start with ``label`` (default: the
+    colour and a colon)."""
     parts = _checked(parts, spec)
     budget = colour_budget(parts, spec, colour, max_evaluations)
+    compaction = int(spec.compaction * EVALUATIONS_PER_SECOND)
+    compaction = colour_budget(parts, spec, colour, compaction) if compaction else 0
     group = [p for p in parts if p.colour == colour]
-    sheets, items, bad, ev = _nest_colour(group, spec, budget, progress, f"{colour}: " if label is None else label)
+    sheets, items, bad, ev = _nest_colour(group, spec, budget, progress, f"{colour}: " if label is None else label,
+                                          compaction)
     return NestResult(tuple(sheet_layouts(sheets, items, colour, spec)), tuple(bad), ev)
 
 

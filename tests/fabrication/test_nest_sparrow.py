@@ -1,0 +1,76 @@
+"""Sparrow compaction: sheets emptied by laying out others afresh, within the rules and the cap."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from occa_build.fabrication import nesting
+from occa_build.fabrication.nest_geometry import transform
+from occa_build.fabrication.nesting import NestResult, SheetSpec, nest
+from synthparts import strip_part
+from test_nest_raster import _c_and_square
+from test_nesting import check_layout
+
+
+def _lone_strips():
+    """Five short strips, two of them congruent copies of the first turned by 90 and 180 degrees."""
+    parts = [strip_part(f"W-{k:02d}", "outer", 420 + 60 * k, 70, radius=900.0) for k in range(3)]
+    for k, turn in enumerate((90.0, 180.0)):
+        parts.append(replace(parts[0], id=f"W-0{k}c", outline=transform(parts[0].outline, turn, (300.0 * k, 50.0)),
+                             holes=np.zeros((0, 2)), hole_diameter=np.zeros(0), hole_rivets=np.zeros(0, np.int64),
+                             engraving=()))
+    return parts
+
+
+def _alone(items, spec, u_axis):
+    return [nesting._pack(items, [i], spec, u_axis, 1.0)[0][0] for i in range(len(items))]
+
+
+@pytest.mark.parametrize("width,height,rotation,step", [(1000, 1600, "free", 15.0), (1000, 1600, "steps", 90.0),
+                                                        (1600, 1000, "locked", 15.0)])
+def test_lone_parts_are_gathered_on_one_sheet_within_the_rules(width, height, rotation, step):
+    parts = _lone_strips()
+    spec = SheetSpec(width=width, height=height, rotation=rotation, rotation_step=step, spacing=5.0, kerf=0.2)
+    u_axis = 1 if height >= width else 0
+    items, bad = nesting._prepare(parts, spec, u_axis)
+    classes = len({it.cls for it in items})
+    assert not bad and classes == (4 if rotation == "locked" else 3)  # copies on the grid share a class
+    merged, spent = nesting._eliminate(items, _alone(items, spec, u_axis), spec, u_axis, 10 ** 9)
+    assert len(merged) == 1 and spent > 0
+    result = NestResult(tuple(nesting.sheet_layouts(merged, items, "outer", spec)), (), 0)
+    check_layout(parts, result, spec)  # every part once, inside the margins, the spacing kept
+    if rotation != "free":
+        grid = 180.0 if rotation == "locked" else step
+        turns = np.array([pl.rotation for pl in result.placements]) / grid
+        assert np.abs(turns - np.round(turns)).max() < 1e-6
+
+
+def test_elimination_never_spends_more_than_its_cap():
+    parts = _lone_strips()
+    spec = SheetSpec(rotation="free", spacing=5.0)
+    items, _ = nesting._prepare(parts, spec, 1)
+    alone = _alone(items, spec, 1)
+    merged, spent = nesting._eliminate(items, alone, spec, 1, 10 ** 9)
+    for cap in (0, spent // 2):
+        some, used = nesting._eliminate(items, alone, spec, 1, cap)
+        assert used <= cap and len(merged) <= len(some) <= len(alone)
+        assert sorted(i for s in some for i, _, _ in s) == list(range(len(items)))
+        assert nesting._spaced(items, some, spec)
+
+
+def test_compaction_puts_the_square_inside_the_c():
+    """One greedy pass leaves the square on a sheet of its own (the skyline cannot reach into the C
+    through its 100 mm mouth); with a compaction budget, sparrow lays the C's sheet out afresh with
+    the square inside, and the result is the same on every run."""
+    parts = _c_and_square()
+    plain = nest(parts, SheetSpec(rotation="free", spacing=5.0), max_evaluations=1)
+    assert len(plain.sheets) == 2
+    spec = SheetSpec(rotation="free", spacing=5.0, compaction=3.0)
+    once = nest(parts, spec, max_evaluations=1)
+    assert len(once.sheets) == 1
+    check_layout(parts, once, spec)
+    assert once.evaluations <= plain.evaluations + 3.0 * nesting.EVALUATIONS_PER_SECOND
+    assert nest(parts, spec, max_evaluations=1) == once
