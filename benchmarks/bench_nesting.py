@@ -3,7 +3,7 @@
 Usage:
     python benchmarks/bench_nesting.py [--project projects/occa.toml] [--set occa|arcs|both]
                                        [--parts FILE.json|FILE.npz]
-                                       [--budget 30] [--peer-seconds 30] [--no-peers]
+                                       [--budget 30] [--compaction 30] [--peer-seconds 30] [--no-peers]
 
 A parts file holds a list of parts. JSON: ``[{"id", "colour", "outline": [[x, y], ...],
 "holes": [[x, y], ...], "hole_diameter": [...], "engraving": [[[x, y], ...], ...]}, ...]``
@@ -80,11 +80,30 @@ def by_colour(parts: list[Part]) -> dict[str, list[Part]]:
     return out
 
 
-def run_ours(parts: list[Part], gap: float, rotation: str, step: float, budget: float) -> dict:
-    """Our nester with the given rotation rule and time budget (evaluation budget derived from it)."""
-    spec = SheetSpec(W, H, MARGIN, gap, 0.0, rotation, step, budget)
+def _nest_one(args: tuple) -> object:
+    from occa_build.fabrication.nesting import nest_colour
+
+    parts, spec, colour = args
+    return nest_colour(parts, spec, colour)
+
+
+def run_ours(parts: list[Part], gap: float, rotation: str, step: float, budget: float, compaction: float = 0.0,
+             jobs: int = 1) -> dict:
+    """Our nester with the given rotation rule, time budget and compaction budget (evaluation budgets
+    derived from them); with ``jobs`` 2, the colours are nested side by side, as the build does."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    from occa_build.fabrication.nesting import merge
+
+    spec = SheetSpec(W, H, MARGIN, gap, 0.0, rotation, step, budget, compaction=compaction)
     t = time.perf_counter()
-    r = nest(parts, spec)
+    if jobs > 1:
+        # forkserver, as the build: a fork after the peers have started threads can hang a worker
+        with ProcessPoolExecutor(jobs, mp_context=mp.get_context("forkserver")) as ex:
+            r = merge(ex.map(_nest_one, [(parts, spec, c) for c in by_colour(parts)]))
+    else:
+        r = nest(parts, spec)
     dt = time.perf_counter() - t
     split = {c: sum(s.colour == c for s in r.sheets) for c in by_colour(parts)}
     return dict(sheets=len(r.sheets), split=split, util=r.utilisation, seconds=dt, unplaced=len(r.unplaced),
@@ -208,13 +227,16 @@ def run_spyrrow(parts: list[Part], gap: float, rotation: str, step: float, secon
 
 
 def bench(name: str, parts: list[Part], gap: float, rotation: str, step: float, budget: float,
-          peer_seconds: float, peers: bool) -> None:
+          peer_seconds: float, peers: bool, compaction: float = 0.0) -> None:
     """Run every method on one part set and print a table."""
     total = sum(map(area, parts))
     print(f"\n## {name}: {len(parts)} parts, spacing {gap:g} mm, rotation {rotation}"
           f"{'' if rotation != 'steps' else f' {step:g} deg'}, sheets {W:g} x {H:g} mm; "
           f"part area = {total / (W * H):.2f} sheets")
     rows = [("ours (raster + skyline, true shape)", run_ours(parts, gap, rotation, step, budget))]
+    if compaction:
+        rows.append((f"ours + {compaction:g} s sparrow compaction, 2 jobs",
+                     run_ours(parts, gap, rotation, step, budget, compaction, jobs=2)))
     if peers:
         rows.append(("rectpack MaxRectsBssf (boxes)", run_rectpack(parts, gap)))
         n_rot = 4 if rotation != "free" else 8
@@ -244,6 +266,8 @@ def main() -> None:
                     help="project whose real parts are nested (default projects/occa.toml; 'none' to skip)")
     ap.add_argument("--parts", type=Path, help="JSON or NPZ file of parts to nest instead of the synthetic sets")
     ap.add_argument("--budget", type=float, default=30.0, help="our time budget, s (deterministic evaluation budget)")
+    ap.add_argument("--compaction", type=float, default=30.0,
+                    help="our sparrow compaction budget for the second row, s (0: no second row)")
     ap.add_argument("--peer-seconds", type=float, default=30.0, help="spyrrow time budget, s")
     ap.add_argument("--spacing", type=float, default=None)
     ap.add_argument("--rotation", choices=["free", "steps", "locked"], default=None)
@@ -253,17 +277,17 @@ def main() -> None:
     peers = not a.no_peers
     if a.parts:
         bench(a.parts.name, load_parts(a.parts), a.spacing or 5.0, a.rotation or "free", a.step or 15.0,
-              a.budget, a.peer_seconds, peers)
+              a.budget, a.peer_seconds, peers, a.compaction)
         return
     if str(a.project) != "none":
         bench(f"real parts of {a.project.name}", project_parts(a.project), a.spacing or 5.0, a.rotation or "free",
-              a.step or 15.0, a.budget, a.peer_seconds, peers)
+              a.step or 15.0, a.budget, a.peer_seconds, peers, a.compaction)
     if a.set in ("occa", "both"):
         bench("Occa-like (84 rings + 112 open strips)", occa_like(), a.spacing or 5.0, a.rotation or "free",
-              a.step or 15.0, a.budget, a.peer_seconds, peers)
+              a.step or 15.0, a.budget, a.peer_seconds, peers, a.compaction)
     if a.set in ("arcs", "both"):
         bench("curved arcs (research set)", arc_bands(), a.spacing or 3.0, a.rotation or "steps", a.step or 90.0,
-              a.budget, a.peer_seconds, peers)
+              a.budget, a.peer_seconds, peers, a.compaction)
 
 
 if __name__ == "__main__":
