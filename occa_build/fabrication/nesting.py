@@ -593,39 +593,47 @@ def _eliminate(items: list[_Item], sheets: list[list[Slot]], spec: SheetSpec, u_
     def fill(slots: list[Slot]) -> float:
         return sum(items[i].area for i, _, _ in slots)
 
-    while len(sheets) > 1:
-        fills = [fill(s) for s in sheets]
-        emptiest = np.argsort(fills, kind="stable")[:ELIM_CANDIDATES].tolist()
-        largest = {e: max(items[i].area for i, _, _ in sheets[e]) for e in emptiest}
-        for e in sorted(emptiest, key=lambda e: (round(largest[e], 1), fills[e], e)):
-            trial: dict[int, list[Slot]] = {}
-            movers = sorted((i for i, _, _ in sheets[e]), key=lambda i: (-round(items[i].area, 1), items[i].part.id))
-            for i in movers:
-                now = {j: trial.get(j, s) for j, s in enumerate(sheets) if j != e}
-                targets = sorted((j for j in now if fill(now[j]) + items[i].area <= usable),
-                                 key=lambda j: (fill(now[j]), j))
-                for j in targets[:ELIM_TARGETS]:
-                    key = (frozenset(k for k, _, _ in now[j]), i)
-                    if key in failed:
-                        continue
-                    members, oris, cost = sparrow.attempt(now[j], i)
-                    if spent + cost > cap:
-                        return sheets, spent
-                    spent += cost
-                    laid = sparrow.sheet(members, oris)
-                    if progress:
-                        progress(spent, len(sheets))
-                    if laid is not None:
-                        trial[j] = laid
-                        break
-                    failed.add(key)
-                else:
+    def emptied(e: int) -> dict[int, list[Slot]] | None:
+        """The other sheets' new layouts once every part of sheet ``e`` has joined one, or None."""
+        nonlocal spent
+        trial: dict[int, list[Slot]] = {}
+        for i in sorted((i for i, _, _ in sheets[e]), key=lambda i: (-round(items[i].area, 1), items[i].part.id)):
+            now = {j: trial.get(j, s) for j, s in enumerate(sheets) if j != e}
+            targets = sorted((j for j in now if fill(now[j]) + items[i].area <= usable),
+                             key=lambda j: (fill(now[j]), j))
+            for j in targets[:ELIM_TARGETS]:
+                key = (frozenset(k for k, _, _ in now[j]), i)
+                if key in failed:
+                    continue
+                members, oris, cost = sparrow.attempt(now[j], i)
+                if spent + cost > cap:
+                    raise OutOfBudget(spent)
+                spent += cost
+                laid = sparrow.sheet(members, oris)
+                if progress:
+                    progress(spent, len(sheets))
+                if laid is not None:
+                    trial[j] = laid
+                    break
+                failed.add(key)
+            else:
+                return None
+        return trial
+
+    try:
+        while len(sheets) > 1:
+            fills = [fill(s) for s in sheets]
+            emptiest = np.argsort(fills, kind="stable")[:ELIM_CANDIDATES].tolist()
+            largest = {e: max(items[i].area for i, _, _ in sheets[e]) for e in emptiest}
+            for e in sorted(emptiest, key=lambda e: (round(largest[e], 1), fills[e], e)):
+                trial = emptied(e)
+                if trial is not None:
+                    sheets = [trial.get(j, s) for j, s in enumerate(sheets) if j != e]
                     break
             else:
-                sheets = [trial.get(j, s) for j, s in enumerate(sheets) if j != e]
                 break
-        else:
-            break
+    except OutOfBudget:
+        pass
     return sheets, spent
 
 
