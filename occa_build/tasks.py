@@ -608,7 +608,7 @@ TASKS: tuple[Task, ...] = (
          libs=("numpy", "trimesh"), doc="surface model files (OBJ with quads, GLB, convergence plot)", cost=0.3),
     Task("film_check", film_check, version=1, deps=("capture", "relaxed"), libs=("numpy",),
          doc="film neck from the photos beside the relaxed neck"),
-    Task("splices", splices, version=1,
+    Task("splices", splices, version=2,
          reads=("strips", "material.thickness", "tags.inner_prefix", "tags.outer_prefix", "cutter.bay"),
          deps=("subdivided", "relaxed"), libs=("numpy", "shapely"),
          doc="where strips are cut: closure tabs, splices where a strip does not fit the cutter's bay", cost=0.8),

@@ -7,7 +7,9 @@ the lapped quads go through all three sheets (longer grip), and lap rivets on th
 centre line a quarter quad from each free edge keep the joint from hinging. A ring is one
 piece whose last segment's tab laps its own start (the closure); a part that does not fit the
 cutter's bay at any rotation is cut at quad boundaries into the fewest segments that fit,
-spread evenly where that still fits.
+with the cuts (and a split ring's seam) where the pieces' minimum rectangles have the least
+total area: a Y-shaped piece around a junction fills its rectangle worst, so the cuts go
+through the junction, and the sheets hold more parts.
 """
 
 from __future__ import annotations
@@ -42,8 +44,12 @@ class Segment:
         return "" if self.count == 1 else _letters(self.index)
 
     def positions(self, n_quads: int) -> tuple[np.ndarray, np.ndarray]:
-        """Strip positions of the cells (body then tab) and which are tab cells."""
-        body = np.arange(self.start, self.stop)
+        """Strip positions of the cells (body then tab) and which are tab cells.
+
+        A ring cut at a seam other than quad 0 has segments with ``stop`` up to ``start + n``
+        (positions taken mod n).
+        """
+        body = np.arange(self.start, self.stop) % n_quads
         tab = (self.stop + np.arange(self.tab)) % n_quads
         return np.concatenate([body, tab]), np.concatenate([np.zeros(len(body), bool), np.ones(len(tab), bool)])
 
@@ -58,97 +64,113 @@ def _letters(i: int) -> str:
     return s
 
 
-Check = Callable[[np.ndarray, np.ndarray], "str | None"]
+Measure = Callable[[np.ndarray, np.ndarray], "tuple[str | None, float]"]
+Sizes = Callable[[np.ndarray], "tuple[np.ndarray, np.ndarray]"]
 
 
-def _segments(strip_index: int, strip: Strip, stops: list[int], tab_quads: int) -> list[Segment]:
-    """Segments ending at ``stops`` (last = n), with lap tabs where a joint follows."""
+def _segments(strip_index: int, strip: Strip, stops: list[int], tab_quads: int, seam: int = 0) -> list[Segment]:
+    """Segments from ``seam`` ending at ``stops`` (last = seam + n), with lap tabs where a joint follows."""
     n = strip.n_quads
-    starts = [0] + stops[:-1]
+    starts = [seam] + stops[:-1]
     out = []
     for i, (a, b) in enumerate(zip(starts, stops)):
-        if b < n:
+        if b < seam + n:
             nxt = stops[i + 1] - b
             tab, closure = min(tab_quads, nxt), False
         elif strip.closed and n > 1:
-            tab, closure = min(tab_quads, stops[0] if len(stops) > 1 else n - 1), True
+            tab, closure = min(tab_quads, stops[0] - seam if len(stops) > 1 else n - 1), True
         else:
             tab, closure = 0, False
         out.append(Segment(strip_index, i, len(stops), a, b, tab, closure))
     return out
 
 
-def _ok(strip_index: int, strip: Strip, stops: list[int], tab_quads: int, check: Check) -> bool:
-    return all(check(*s.positions(strip.n_quads)) is None for s in _segments(strip_index, strip, stops, tab_quads))
+def _tab(n: int, closed: bool, a: int, length: int, tab_quads: int) -> int:
+    return min(tab_quads, n - length) if closed else min(tab_quads, n - a - length)
 
 
-def plan_segments(strip_index: int, strip: Strip, tab_quads: int, check: Check, tag: str = "") -> list[Segment]:
-    """Fewest segments of a strip that pass ``check(positions, is_tab)``, evenly spread if possible.
+def _piece(n: int, closed: bool, a: int, length: int, tab_quads: int) -> tuple[np.ndarray, np.ndarray]:
+    """Positions and tab flags of ``length`` quads from ``a`` with the tab a following joint gives them."""
+    tab = _tab(n, closed, a, length, tab_quads)
+    return (a + np.arange(length + tab)) % n, np.arange(length + tab) >= length
 
-    ``check`` returns None when the developed piece is a simple polygon that fits the bay, else
-    the reason. Raises PartError when even a single quad (with its tab) fails.
+
+def plan_segments(strip_index: int, strip: Strip, tab_quads: int, measure: Measure, sizes: Sizes,
+                  tag: str = "") -> list[Segment]:
+    """Fewest segments of a strip that pass ``measure``; among those, the least total size.
+
+    ``measure(positions, is_tab)`` gives (None, minimum-rectangle area) when the developed piece
+    is a simple polygon that fits the bay, else (the reason, 0). ``sizes(positions)`` estimates
+    both for each leading run of the chain (1, 2, ... cells) at once. A strip that fits whole is
+    one segment (a ring closes at quad 0); otherwise the cuts, and a ring's seam, go where the
+    cover is cheapest: estimates first, then measured pieces, until the cheapest cover is all
+    measured. Raises PartError when a single quad (with its tab) fails.
     """
     n = strip.n_quads
     if tab_quads < 1:
         raise PartError(f"closure/splice tabs need at least one quad, got {tab_quads}")
-    if _ok(strip_index, strip, [n], tab_quads, check):
-        return _segments(strip_index, strip, [n], tab_quads)
-
-    stops: list[int] = []
-
-    def piece(a: int, b: int) -> str | None:
-        if b < n:
-            tab = min(tab_quads, n - b)
-        else:
-            tab = min(tab_quads, stops[0] if stops else n - 1) if strip.closed and n > 1 else 0
-        pos = np.concatenate([np.arange(a, b), (b + np.arange(tab)) % n])
-        flags = np.concatenate([np.zeros(b - a, bool), np.ones(tab, bool)])
-        return check(pos, flags)
-
-    def piece_ok(a: int, b: int) -> bool:
-        return piece(a, b) is None
-
-    start = 0
-    while start < n:
-        lo, hi = start + 1, n
-        why = piece(start, lo)
-        if why:
-            raise PartError(
-                f"part {tag or strip_index} cannot be cut: quad {start + 1} with its lap tab alone {why} -- "
-                "use a larger sheet (sheet.width/height, smaller sheet.margin) or a finer, smoother mesh"
-            )
-        while lo < hi:
-            mid = (lo + hi + 1) // 2
-            if piece_ok(start, mid):
-                lo = mid
+    whole = _segments(strip_index, strip, [n], tab_quads)
+    if measure(*whole[0].positions(n))[0] is None:
+        return whole
+    closed = strip.closed and n > 1
+    cost: dict[tuple[int, int], int] = {}
+    for a in range(n):
+        area, ok = sizes((a + np.arange(n if closed else n - a)) % n)
+        for k in range(1, n if closed else n - a + 1):
+            j = k + _tab(n, closed, a, k, tab_quads) - 1
+            if ok[j]:
+                cost[a, k] = int(round(float(area[j])))
+    exact: set[tuple[int, int]] = set()
+    while True:
+        best = _cheapest_cover(n, closed, cost)
+        if best is None:  # the estimates barred a single quad: measure them all
+            for a in range(n):
+                why, c = measure(*_piece(n, closed, a, 1, tab_quads))
+                if why:
+                    raise PartError(
+                        f"part {tag or strip_index} cannot be cut: quad {a + 1} with its lap tab alone {why} -- "
+                        "use a larger sheet (sheet.width/height, smaller sheet.margin) or a finer, smoother mesh"
+                    )
+                cost[a, 1] = int(round(c))
+                exact.add((a, 1))
+            continue
+        segs = _segments(strip_index, strip, best[1], tab_quads, best[0])
+        fresh = [g for g in segs if (g.start % n, g.stop - g.start) not in exact]
+        if not fresh:
+            return segs
+        for g in fresh:
+            key = (g.start % n, g.stop - g.start)
+            why, c = measure(*g.positions(n))
+            exact.add(key)
+            if why:
+                del cost[key]
             else:
-                hi = mid - 1
-        stops.append(lo)
-        start = lo
-    k = len(stops)
-    even = [int(round(n * (i + 1) / k)) for i in range(k)]
-    if len(set(even)) == k and _ok(strip_index, strip, even, tab_quads, check):
-        stops = even
-    elif not _ok(strip_index, strip, stops, tab_quads, check):
-        stops = _repair(strip_index, strip, stops, tab_quads, check, tag)
-    return _segments(strip_index, strip, stops, tab_quads)
+                cost[key] = int(round(c))
 
 
-def _repair(strip_index: int, strip: Strip, stops: list[int], tab_quads: int, check: Check, tag: str) -> list[int]:
-    """Shorten greedy pieces one quad at a time until every piece (with its real tab) passes."""
-    n = strip.n_quads
-    for _ in range(n):
-        segs = _segments(strip_index, strip, stops, tab_quads)
-        bad = [s for s in segs if check(*s.positions(n)) is not None]
-        if not bad:
-            return stops
-        s = bad[0]
-        if s.stop - s.start <= 1:
-            break
-        i = s.index
-        stops = stops[:i] + [s.stop - 1] + stops[i:]
-        stops = sorted(set(stops))
-    raise PartError(f"part {tag or strip_index} cannot be split into pieces that fit the sheet")
+def _cheapest_cover(n: int, closed: bool, cost: dict[tuple[int, int], int]) -> tuple[int, list[int]] | None:
+    """(seam, stops) of the fewest feasible pieces covering the strip, then the least total cost,
+    then the lowest positions; pieces are ``cost`` keys (start mod n, length)."""
+    longest = max((length for _, length in cost), default=0)
+    seams = range(min(n, longest)) if closed else range(1)
+    best: tuple | None = None
+    for seam in seams:  # every cover of a ring cuts somewhere before its longest piece ends
+        reach: list[tuple | None] = [None] * (n + 1)
+        reach[0] = (0, 0, ())
+        for m in range(1, n + 1):
+            for length in range(1, min(m, longest) + 1):
+                prev = reach[m - length]
+                c = cost.get(((seam + m - length) % n, length))
+                if prev is None or c is None:
+                    continue
+                cand = (prev[0] + 1, prev[1] + c, prev[2] + (seam + m,))
+                if reach[m] is None or cand < reach[m]:
+                    reach[m] = cand
+        if reach[n] is not None:
+            cand = (reach[n][0], reach[n][1], seam, reach[n][2])
+            if best is None or cand < best:
+                best = cand
+    return None if best is None else (best[2], list(best[3]))
 
 
 def lap_cells(strip: Strip, segments: list[Segment]) -> tuple[np.ndarray, np.ndarray]:

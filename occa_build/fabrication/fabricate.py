@@ -33,11 +33,15 @@ from occa_build.fabrication.unroll import (
     centreline,
     distortion,
     fits,
+    head_rectangles,
     min_rectangle,
     outline,
     polygon_problem,
     unfold,
 )
+
+
+SIZE_SLACK = 5.0  # mm: how far a splice-planning estimate may be off (tab on the body's layer, end inset)
 
 
 @dataclass(frozen=True)
@@ -99,19 +103,25 @@ def _plan(v: np.ndarray, f: np.ndarray, vn: np.ndarray, diag: np.ndarray, strips
         body = layer_offset(s.colour, p.thickness)
         tab = layer_offset(s.colour, p.thickness, True)
 
-        def check(pos: np.ndarray, is_tab: np.ndarray, s=s, body=body, tab=tab) -> str | None:
+        def measure(pos: np.ndarray, is_tab: np.ndarray, s=s, body=body, tab=tab) -> tuple[str | None, float]:
             unf = unfold(v, vn, f, diag, s.faces[pos], s.exits[pos], np.where(is_tab, tab, body), is_tab)
             ring = outline(unf, p.gap)
             problem = polygon_problem(ring)
             if problem:
                 return (f"overlaps itself when unrolled ({problem}; its quads turn through more than 360 degrees "
-                        "around a saddle vertex)")
-            if not fits(ring, p.bay):
-                a, b = min_rectangle(ring)
-                return f"needs {a:.0f} x {b:.0f} mm, more than the {p.bay[0]:g} x {p.bay[1]:g} mm bay"
-            return None
+                        "around a saddle vertex)"), 0.0
+            a, b = min_rectangle(ring)
+            if not fits((a, b), p.bay):
+                return f"needs {a:.0f} x {b:.0f} mm, more than the {p.bay[0]:g} x {p.bay[1]:g} mm bay", 0.0
+            return None, a * b
 
-        segs.extend(plan_segments(i, s, p.tab_quads, check, tags[i]))
+        def sizes(pos: np.ndarray, s=s, body=body) -> tuple[np.ndarray, np.ndarray]:
+            unf = unfold(v, vn, f, diag, s.faces[pos], s.exits[pos], np.full(len(pos), body))
+            sides, simple = head_rectangles(unf, p.gap)
+            near = sides - SIZE_SLACK  # candidates within the estimate's error are checked exactly
+            return sides.prod(axis=1), simple & (near[:, 0] <= min(p.bay)) & (near[:, 1] <= max(p.bay))
+
+        segs.extend(plan_segments(i, s, p.tab_quads, measure, sizes, tags[i]))
     return segs
 
 

@@ -177,13 +177,35 @@ def _inset(pts: np.ndarray, rung: np.ndarray, dist: float, limit: np.ndarray) ->
     return pts + np.minimum(dist / np.maximum(sin, 0.3), limit)[:, None] * rung
 
 
+def _inset_rails(unf: Unfolded, gap: float) -> tuple[np.ndarray, np.ndarray]:
+    right, left, dr, dl = rails(unf)
+    limit = 0.45 * np.linalg.norm(right - left, axis=1)
+    return _inset(right, -dr, 0.5 * gap, limit), _inset(left, dl, 0.5 * gap, limit)
+
+
+def head_rectangles(unf: Unfolded, gap: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Minimum-rectangle sides (m, 2: short, long) of the outline of each leading run of 1 .. m
+    cells, and whether it is a simple counter-clockwise polygon.
+
+    The runs share the whole chain's inset rails, so a run's end rung is inset along the
+    chain's tangent there: within ``gap / 2`` of :func:`outline` of the run itself.
+    """
+    right, left = _inset_rails(unf, gap)
+    m = unf.n_cells
+    runs = [np.concatenate([right[:k + 1], left[k::-1]]) for k in range(1, m + 1)]
+    rings = shapely.linearrings(np.concatenate(runs), indices=np.repeat(np.arange(m), [len(r) for r in runs]))
+    polys = shapely.polygons(rings)
+    ok = shapely.is_valid(polys) & shapely.is_ccw(rings)
+    rect = shapely.minimum_rotated_rectangle(polys)
+    total, area = 0.5 * shapely.length(rect), shapely.area(rect)
+    root = np.sqrt(np.maximum(total * total - 4.0 * area, 0.0))
+    return np.stack([0.5 * (total - root), 0.5 * (total + root)], axis=1), ok
+
+
 def outline(unf: Unfolded, gap: float = 0.0) -> np.ndarray:
     """The part's boundary (N, 2), counter-clockwise: right rail forward, left rail back, each
     moved ``gap / 2`` inward so neighbouring strips of one colour keep ``gap`` between them."""
-    right, left, dr, dl = rails(unf)
-    limit = 0.45 * np.linalg.norm(right - left, axis=1)
-    right = _inset(right, -dr, 0.5 * gap, limit)
-    left = _inset(left, dl, 0.5 * gap, limit)
+    right, left = _inset_rails(unf, gap)
     ring = np.concatenate([right, left[::-1]])
     step = np.linalg.norm(ring - np.roll(ring, 1, axis=0), axis=1)
     return ring[step > 1e-9]
@@ -214,10 +236,10 @@ def min_rectangle(ring: np.ndarray) -> tuple[float, float]:
     return float(s.min()), float(s.max())
 
 
-def fits(ring: np.ndarray, bay: tuple[float, float]) -> bool:
-    """True if the minimum-area rectangle of ``ring`` fits the bay (w, h) at some rotation."""
-    a, b = min_rectangle(ring)
-    return a <= min(bay) + 1e-9 and b <= max(bay) + 1e-9
+def fits(sides: tuple[float, float], bay: tuple[float, float]) -> bool:
+    """True if a rectangle of ``sides`` (short, long; a part's :func:`min_rectangle`) fits the bay (w, h)
+    at some rotation."""
+    return sides[0] <= min(bay) + 1e-9 and sides[1] <= max(bay) + 1e-9
 
 
 def distortion(unf: Unfolded) -> dict[str, float]:

@@ -1,5 +1,6 @@
 """Unrolling invariants: exact triangles, no mirroring, no self-overlap, fit, splices, closures."""
 
+import itertools
 from functools import lru_cache
 
 import numpy as np
@@ -10,7 +11,8 @@ from occa_build.geometry import subdivision, topologies
 from occa_build.geometry.relax import relax_minimal
 from occa_build.fabrication.closures import PartError
 from occa_build.fabrication.fabricate import FabParams, fabricate
-from occa_build.fabrication.layers import face_normals
+from occa_build.fabrication.layers import face_diagonals, face_normals, layer_offset, normals
+from occa_build.fabrication.unroll import min_rectangle, outline, unfold
 
 
 @lru_cache(maxsize=None)
@@ -114,8 +116,10 @@ def test_segments_partition_each_strip_and_laps_are_counted(case):
     n_rings = sum(s.closed for s in fab.strips.strips)
     for i, s in enumerate(fab.strips.strips):
         segs = [g for g in fab.segments if g.strip == i]
-        body = np.concatenate([np.arange(g.start, g.stop) for g in segs])
-        assert np.array_equal(body, np.arange(s.n_quads))
+        body = np.concatenate([g.positions(s.n_quads)[0][: g.stop - g.start] for g in segs])
+        assert np.array_equal(np.sort(body), np.arange(s.n_quads))
+        assert all(g.stop == h.start for g, h in zip(segs, segs[1:]))
+        assert segs[-1].stop - segs[0].start == s.n_quads
         for g in segs:
             expect_tab = s.closed or g.index < g.count - 1
             assert (g.tab > 0) == expect_tab
@@ -129,6 +133,52 @@ def test_segments_partition_each_strip_and_laps_are_counted(case):
     if case[0] == "long":
         assert c["splices"] > n_rings  # the small bay splits rings and open strips
         assert any(g.count > 1 for g in fab.segments if not fab.strips.strips[g.strip].closed)
+
+
+def _brute_force_covers(x, f, fab, i, bay):
+    """Every way to cut strip ``i`` at quad boundaries, from first principles: (pieces, total
+    minimum-rectangle area) of each cover whose pieces (one-quad tabs) are simple and fit the bay."""
+    s = fab.strips.strips[i]
+    n, vn, diag = s.n_quads, normals(x, f), face_diagonals(x, f)
+    body, tab = layer_offset(s.colour, 3.0), layer_offset(s.colour, 3.0, True)
+    memo = {}
+
+    def area(a, b):  # quads a .. b-1 (mod n) and the tab quad after them, if any
+        if (a, b) not in memo:
+            pos = np.arange(a, b + (s.closed or b < n)) % n
+            flag = np.arange(len(pos)) >= b - a
+            ring = outline(unfold(x, vn, f, diag, s.faces[pos], s.exits[pos], np.where(flag, tab, body), flag), 2.0)
+            short, long = min_rectangle(ring)
+            ok = shapely.Polygon(ring).is_valid and shapely.LinearRing(ring).is_ccw
+            memo[a, b] = short * long if ok and short <= min(bay) and long <= max(bay) else None
+        return memo[a, b]
+
+    out = []
+    for k in range(2, 5):
+        for cuts in itertools.combinations(range(0 if s.closed else 1, n), k if s.closed else k - 1):
+            ends = list(cuts) + [cuts[0] + n] if s.closed else [0, *cuts, n]
+            pieces = [area(a, b) for a, b in zip(ends, ends[1:])]
+            if None not in pieces:
+                out.append((k, sum(pieces)))
+    return out
+
+
+@pytest.mark.parametrize("case", [("four", 1000.0, 1600.0), ("six", 1020.0, 1220.0), ("long", 300.0, 200.0)])
+def test_splits_have_the_fewest_pieces_and_the_least_rectangle_area(case):
+    """Against every possible cut of every split strip (up to 4 pieces): no cover with fewer
+    pieces exists, and none with as few has a smaller total rectangle area (to the planner's
+    1 % estimate)."""
+    x, f, fab = build(*case)
+    bay = (case[1] - 20.0, case[2] - 20.0)
+    split = sorted({g.strip for g in fab.segments if 1 < g.count <= 4})
+    assert split
+    for i in split:
+        k = sum(g.strip == i for g in fab.segments)
+        chosen = sum(np.prod(min_rectangle(p.outline)) for p, g in zip(fab.parts, fab.segments) if g.strip == i)
+        covers = _brute_force_covers(x, f, fab, i, bay)
+        assert covers and min(c[0] for c in covers) == k
+        best = min(c[1] for c in covers if c[0] == k)
+        assert chosen <= 1.01 * best, (i, chosen, best)
 
 
 def test_small_rings_close_on_one_tab():
