@@ -261,7 +261,8 @@ def main() -> None:
     from synthparts import arc_bands, occa_like
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--set", choices=["occa", "arcs", "both"], default="both")
+    ap.add_argument("--set", choices=["occa", "arcs", "both", "none"], default="both",
+                    help="synthetic sets to nest after the project's real parts")
     ap.add_argument("--project", type=Path, default=ROOT / "projects" / "occa.toml",
                     help="project whose real parts are nested (default projects/occa.toml; 'none' to skip)")
     ap.add_argument("--parts", type=Path, help="JSON or NPZ file of parts to nest instead of the synthetic sets")
