@@ -187,8 +187,9 @@ def head_rectangles(unf: Unfolded, gap: float = 0.0) -> tuple[np.ndarray, np.nda
     """Minimum-rectangle sides (m, 2: short, long) of the outline of each leading run of 1 .. m
     cells, and whether it is a simple counter-clockwise polygon.
 
-    The runs share the whole chain's inset rails, so a run's end rung is inset along the
-    chain's tangent there: within ``gap / 2`` of :func:`outline` of the run itself.
+    The runs share the whole chain's inset rails, so each differs from :func:`outline` of the
+    run alone only at its end rung, which is inset along the chain's tangent there (by at most
+    ``gap / 0.6``, the inset's bound, either way).
     """
     right, left = _inset_rails(unf, gap)
     m = unf.n_cells

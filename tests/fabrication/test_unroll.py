@@ -12,7 +12,7 @@ from occa_build.geometry.relax import relax_minimal
 from occa_build.fabrication.closures import PartError
 from occa_build.fabrication.fabricate import FabParams, fabricate
 from occa_build.fabrication.layers import face_diagonals, face_normals, layer_offset, normals
-from occa_build.fabrication.unroll import min_rectangle, outline, unfold
+from occa_build.fabrication.unroll import head_rectangles, min_rectangle, outline, unfold
 
 
 @lru_cache(maxsize=None)
@@ -133,6 +133,21 @@ def test_segments_partition_each_strip_and_laps_are_counted(case):
     if case[0] == "long":
         assert c["splices"] > n_rings  # the small bay splits rings and open strips
         assert any(g.count > 1 for g in fab.segments if not fab.strips.strips[g.strip].closed)
+
+
+@pytest.mark.parametrize("case", [("four",), ("six",)])
+def test_head_rectangles_match_each_runs_own_outline(case):
+    """The splice planner's one-pass estimate against every run developed and outlined alone."""
+    x, f = mesh(*case)
+    _, _, fab = build(*case)
+    vn, diag = normals(x, f), face_diagonals(x, f)
+    for s in fab.strips.strips:
+        off = np.full(s.n_quads, layer_offset(s.colour, 3.0))
+        sides, ok = head_rectangles(unfold(x, vn, f, diag, s.faces, s.exits, off), 2.0)
+        for k in range(1, s.n_quads + 1):
+            ring = outline(unfold(x, vn, f, diag, s.faces[:k], s.exits[:k], off[:k]), 2.0)
+            assert np.all(np.abs(sides[k - 1] - min_rectangle(ring)) <= 2.0 / 0.6 + 1e-6)
+            assert ok[k - 1] == (shapely.Polygon(ring).is_valid and shapely.LinearRing(ring).is_ccw)
 
 
 def _brute_force_covers(x, f, fab, i, bay):
