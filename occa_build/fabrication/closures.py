@@ -86,7 +86,9 @@ def _segments(strip_index: int, strip: Strip, stops: list[int], tab_quads: int, 
 
 
 def _tab(n: int, closed: bool, a: int, length: int, tab_quads: int) -> int:
-    return min(tab_quads, n - length) if closed else min(tab_quads, n - a - length)
+    if closed:
+        return min(tab_quads, n - length if length < n else n - 1)  # a whole ring laps its own start
+    return min(tab_quads, n - a - length)
 
 
 def _piece(n: int, closed: bool, a: int, length: int, tab_quads: int) -> tuple[np.ndarray, np.ndarray]:
@@ -102,9 +104,10 @@ def plan_segments(strip_index: int, strip: Strip, tab_quads: int, measure: Measu
     ``measure(positions, is_tab)`` gives (None, minimum-rectangle area) when the developed piece
     is a simple polygon that fits the bay, else (the reason, 0). ``sizes(positions)`` estimates
     both for each leading run of the chain (1, 2, ... cells) at once. A strip that fits whole is
-    one segment (a ring closes at quad 0); otherwise the cuts, and a ring's seam, go where the
-    cover is cheapest: estimates first, then measured pieces, until the cheapest cover is all
-    measured. Raises PartError when a single quad (with its tab) fails.
+    one segment (a ring that fits so closes at quad 0); otherwise the cuts, and a ring's seam, go
+    where the cover is cheapest (one piece, if a ring fits whole at another seam): estimates
+    first, then measured pieces, until the cheapest cover is all measured. Raises PartError when
+    a single quad (with its tab) fails.
     """
     n = strip.n_quads
     if tab_quads < 1:
@@ -115,8 +118,8 @@ def plan_segments(strip_index: int, strip: Strip, tab_quads: int, measure: Measu
     closed = strip.closed and n > 1
     cost: dict[tuple[int, int], int] = {}
     for a in range(n):
-        area, ok = sizes((a + np.arange(n if closed else n - a)) % n)
-        for k in range(1, n if closed else n - a + 1):
+        area, ok = sizes((a + np.arange(n + min(tab_quads, n - 1) if closed else n - a)) % n)
+        for k in range(1, n + 1 if closed else n - a + 1):
             j = k + _tab(n, closed, a, k, tab_quads) - 1
             if ok[j]:
                 cost[a, k] = int(round(float(area[j])))

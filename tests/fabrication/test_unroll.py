@@ -169,7 +169,7 @@ def _brute_force_covers(x, f, fab, i, bay):
         return memo[a, b]
 
     out = []
-    for k in range(2, 5):
+    for k in range(1, 5):
         for cuts in itertools.combinations(range(0 if s.closed else 1, n), k if s.closed else k - 1):
             ends = list(cuts) + [cuts[0] + n] if s.closed else [0, *cuts, n]
             pieces = [area(a, b) for a, b in zip(ends, ends[1:])]
