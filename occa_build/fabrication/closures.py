@@ -123,7 +123,7 @@ def plan_segments(strip_index: int, strip: Strip, tab_quads: int, measure: Measu
             j = k + _tab(n, closed, a, k, tab_quads) - 1
             if ok[j]:
                 cost[a, k] = int(round(float(area[j])))
-    exact: set[tuple[int, int]] = set()
+    exact: set[tuple[int, int, int]] = set()  # (start, length, tab) measured as cut
     while True:
         best = _cheapest_cover(n, closed, cost)
         if best is None:  # the estimates barred a single quad: measure them all
@@ -135,16 +135,16 @@ def plan_segments(strip_index: int, strip: Strip, tab_quads: int, measure: Measu
                         "use a larger sheet (sheet.width/height, smaller sheet.margin) or a finer, smoother mesh"
                     )
                 cost[a, 1] = int(round(c))
-                exact.add((a, 1))
+                exact.add((a, 1, _tab(n, closed, a, 1, tab_quads)))
             continue
         segs = _segments(strip_index, strip, best[1], tab_quads, best[0])
-        fresh = [g for g in segs if (g.start % n, g.stop - g.start) not in exact]
+        fresh = [g for g in segs if (g.start % n, g.stop - g.start, g.tab) not in exact]
         if not fresh:
             return segs
         for g in fresh:
             key = (g.start % n, g.stop - g.start)
             why, c = measure(*g.positions(n))
-            exact.add(key)
+            exact.add((*key, g.tab))
             if why:
                 del cost[key]
             else:

@@ -81,6 +81,19 @@ def test_parts_do_not_overlap_themselves_and_fit_the_bay(case):
         assert all(poly.contains(shapely.Point(p)) for p in part.holes)
 
 
+@pytest.mark.parametrize("name, bay", [("four", (980.0, 1580.0)), ("long", (280.0, 180.0))])
+def test_two_quad_tabs_keep_every_piece_in_the_bay(name, bay):
+    """With two-quad laps a piece's tab depends on the piece after it (shorter when that one is
+    one quad): every cut piece, with the tab it really got, is simple and fits the bay."""
+    x, f = mesh(name)
+    fab = fabricate(x, f, FabParams(bay=bay, tab_quads=2))
+    assert any(g.tab == 1 for g in fab.segments) and any(g.tab == 2 for g in fab.segments)
+    for part in fab.parts:
+        assert shapely.Polygon(part.outline).is_valid, part.id
+        short, long = min_rectangle(part.outline)
+        assert short <= min(bay) + 1e-6 and long <= max(bay) + 1e-6, part.id
+
+
 @pytest.mark.parametrize("case", CASES)
 def test_holes_map_back_to_their_rivet_axis(case):
     _, _, fab = build(*case)
