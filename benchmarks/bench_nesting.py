@@ -201,7 +201,10 @@ def _spyrrow_orientations(p: Part, rotation: str, step: float) -> list[float] | 
 
 
 def run_spyrrow(parts: list[Part], gap: float, rotation: str, step: float, seconds: float) -> dict | None:
-    """spyrrow strip packing per colour: strip of usable sheet width, density = part area / strip area."""
+    """spyrrow strip packing per colour: strip of usable sheet width, density = part area / strip area.
+    Sparrow keeps its separation from the strip's walls too, where our sheets' margin is the only
+    clearance at their edge, so its strip is wider by the separation on each side and the length it
+    reports is counted less the same."""
     try:
         import spyrrow
     except ImportError:
@@ -213,11 +216,11 @@ def run_spyrrow(parts: list[Part], gap: float, rotation: str, step: float, secon
     for colour, group in by_colour(parts).items():
         items = [spyrrow.Item(p.id, [tuple(map(float, q)) for q in p.outline], demand=1,
                               allowed_orientations=_spyrrow_orientations(p, rotation, step)) for p in group]
-        inst = spyrrow.StripPackingInstance(colour, W - 2 * MARGIN, items)
+        inst = spyrrow.StripPackingInstance(colour, W - 2 * MARGIN + 2 * gap, items)
         cfg = spyrrow.StripPackingConfig(total_computation_time=per, min_items_separation=gap, seed=0,
                                          num_workers=2)
         sol = inst.solve(cfg)
-        lengths[colour] = sol.width
+        lengths[colour] = sol.width - 2 * gap
         part_area += sum(map(area, group))
     dt = time.perf_counter() - t
     strip_len = sum(lengths.values())

@@ -3,8 +3,10 @@ overlap minimisation, which can slide and turn every part of a full sheet to mak
 more, where our constructive passes only ever add parts to the free space.
 
 The sheet is a strip as wide as its short usable side; the parts fit the sheet when the strip they
-need is no longer than its long usable side. A fixed seed, one worker and a budget of evaluations
-(never of time) make every answer the same on every machine of one CPU architecture.
+need is no longer than its long usable side. Sparrow keeps its separation from the strip's walls as
+well as between parts, so the strip it is given is wider and longer by that much on each side (the
+sheet's margin already keeps parts off its edge). A fixed seed, one worker and a budget of
+evaluations (never of time) make every answer the same on every machine of one CPU architecture.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ def strip_orientations(outline: np.ndarray, candidates: Sequence[float], strip: 
     for a in sorted({round(float(a) % 360.0, 6) for a in candidates}):
         q = transform(outline, a, (0.0, 0.0))
         ext = q.max(axis=0) - q.min(axis=0)
-        if ext[0] <= strip[0] - 1e-6 and ext[1] <= strip[1] - 1e-6:
+        if ext[0] <= strip[0] - 2 * SEPARATION_EPS and ext[1] <= strip[1] - 2 * SEPARATION_EPS:
             keep.append(a)
     return keep
 
@@ -36,22 +38,26 @@ def strip_orientations(outline: np.ndarray, candidates: Sequence[float], strip: 
 def lay_out(outlines: Sequence[np.ndarray], orientations: Sequence[Sequence[float]], strip: tuple[float, float],
             gap: float, evaluations: int = EVALUATIONS) -> list[tuple[float, np.ndarray]] | None:
     """Poses (angle in degrees, then translation) that put every outline inside the strip
-    [0, strip[0]] x [0, strip[1]] at least ``gap`` apart, or None if sparrow needs a longer strip.
+    [0, strip[0]] x [0, strip[1]] at least ``gap`` apart, or None if sparrow finds none.
     The caller checks the exact geometry."""
     import spyrrow
 
     items = [spyrrow.Item(str(k), [(float(x), float(y)) for x, y in outline], demand=1,
                           allowed_orientations=[float(a) for a in oris])
              for k, (outline, oris) in enumerate(zip(outlines, orientations))]
-    instance = spyrrow.StripPackingInstance("sheet", float(strip[1]), items)
+    wall = float(gap)  # sparrow keeps gap + SEPARATION_EPS from its walls: SEPARATION_EPS from the sheet's
+    instance = spyrrow.StripPackingInstance("sheet", float(strip[1]) + 2 * wall, items)
     config = spyrrow.StripPackingConfig(total_computation_time=TIME_LIMIT, min_items_separation=gap + SEPARATION_EPS,
                                         seed=SEED, num_workers=1, max_evaluations=evaluations)
-    solution = instance.solve(config)
-    if solution.width > strip[0]:
+    try:
+        solution = instance.solve(config)
+    except RuntimeError:  # no first placement found for some part: no layout
+        return None
+    if solution.width > strip[0] + 2 * wall:
         return None
     poses: list[tuple[float, np.ndarray] | None] = [None] * len(outlines)
     for placed in solution.placed_items:
-        poses[int(placed.id)] = (float(placed.rotation), np.array(placed.translation, float))
+        poses[int(placed.id)] = (float(placed.rotation), np.array(placed.translation, float) - wall)
     if any(p is None for p in poses):
         return None
     return poses  # type: ignore[return-value]

@@ -7,7 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from occa_build.fabrication import nesting
+from occa_build.fabrication import nest_sparrow, nesting
 from occa_build.fabrication.nest_geometry import transform
 from occa_build.fabrication.nesting import NestResult, SheetSpec, nest
 from synthparts import strip_part
@@ -74,3 +74,21 @@ def test_compaction_puts_the_square_inside_the_c():
     check_layout(parts, once, spec)
     assert once.evaluations <= plain.evaluations + 3.0 * nesting.EVALUATIONS_PER_SECOND
     assert nest(parts, spec, max_evaluations=1) == once
+
+
+def test_parts_nearly_as_wide_as_the_sheet_use_it_edge_to_edge():
+    """Sparrow keeps its separation from the strip's walls as well as between parts; the sheet's
+    margin is its only edge clearance, so a part 4 mm narrower than the usable width still fits
+    (it once made sparrow fail to place it at all), and so do bars end to end up to the full
+    usable length, but not 10 mm more."""
+    bar = np.array([[0.0, 0.0], [300.0, 0.0], [300.0, 196.0], [0.0, 196.0]])
+    strip, gap = (1000.0, 200.0), 10.0
+    poses = nest_sparrow.lay_out([bar, bar, bar], [[0.0]] * 3, strip, gap)
+    assert poses is not None
+    placed = [transform(bar, a, t) for a, t in poses]
+    lo, hi = np.min([p.min(axis=0) for p in placed], axis=0), np.max([p.max(axis=0) for p in placed], axis=0)
+    assert lo.min() >= 0.0 and hi[0] <= strip[0] and hi[1] <= strip[1]
+    spans = sorted((p[:, 0].min(), p[:, 0].max()) for p in placed)
+    assert all(b[0] - a[1] >= gap for a, b in zip(spans, spans[1:]))
+    long = np.array([[0.0, 0.0], [326.7, 0.0], [326.7, 196.0], [0.0, 196.0]])  # 3 x 326.7 + 2 x 10 = 1000.1
+    assert nest_sparrow.lay_out([long] * 3, [[0.0]] * 3, strip, gap) is None
