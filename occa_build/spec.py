@@ -333,7 +333,8 @@ class Sheet(Section):
     compaction: float = Field(
         0.0, ge=0, le=3600,
         description="Seconds more for sparrow to empty the emptiest sheets, by laying out other sheets afresh "
-        "with their parts: fewer sheets for more time (0 = off). Like time_budget, a deterministic budget.",
+        "with their parts (or with a part in a smaller one's place): fewer sheets for more time (0 = off). "
+        "Like time_budget, a deterministic budget; the colours share it by part area.",
     )
 
 

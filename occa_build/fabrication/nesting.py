@@ -516,7 +516,9 @@ def _repack_tail(items: list[_Item], sheets: list[list[Slot]], spec: SheetSpec, 
 SPARROW_CALL = (10000, 11)  # budget evaluations per sparrow attempt: base and per vertex (Occa: 1.1 s, 21 % succeed)
 SPARROW_GRID = 5.0  # degrees between the angles sparrow may try in 'free' rotation
 ELIM_CANDIDATES = 6  # emptiest sheets that the elimination tries to empty
-ELIM_TARGETS = 8  # emptiest other sheets tried for each of their parts
+ELIM_MOVES = 12  # moves tried for each of their parts before the sheet is given up
+ELIM_SWAPS = 2  # smaller parts of another sheet (largest first) whose place a part may take
+ELIM_SWAP_TARGETS = 4  # emptiest sheets tried for a part that gave up its place
 
 
 class _Sparrow:
@@ -579,11 +581,14 @@ class _Sparrow:
 
 def _eliminate(items: list[_Item], sheets: list[list[Slot]], spec: SheetSpec, u_axis: int, cap: float,
                progress: Callable[[float, int], None] | None = None) -> tuple[list[list[Slot]], float]:
-    """One sheet fewer, again and again: each part of one of the ELIM_CANDIDATES emptiest sheets
-    (those whose largest part is smallest first: the likeliest to empty), largest part first, joins
-    one of the ELIM_TARGETS emptiest other sheets that sparrow can lay out afresh with it; a sheet
-    whose parts all find a place is dropped. Returns the sheets and the evaluations spent; stops
-    rather than spend more than ``cap`` (see SPARROW_CALL)."""
+    """One sheet fewer, again and again. Each part of one of the ELIM_CANDIDATES emptiest sheets
+    (those whose largest part is smallest first: the likeliest to empty), largest part first, takes
+    the first of its ELIM_MOVES likeliest moves that sparrow can lay out: joining another sheet, or
+    a swap, taking the place of a smaller part of another sheet, which in turn joins one of the
+    ELIM_SWAP_TARGETS emptiest sheets left. Moves are tried emptiest outcome first (a swap counts its
+    fuller sheet). A sheet whose parts all find a place is dropped; otherwise nothing it tried is
+    kept. Returns the sheets and the evaluations spent; stops rather than spend more than ``cap``
+    (see SPARROW_CALL)."""
     sparrow = _Sparrow(items, spec, u_axis)
     usable = (spec.width - 2 * spec.margin) * (spec.height - 2 * spec.margin)
     sheets = list(sheets)
@@ -593,29 +598,61 @@ def _eliminate(items: list[_Item], sheets: list[list[Slot]], spec: SheetSpec, u_
     def fill(slots: list[Slot]) -> float:
         return sum(items[i].area for i, _, _ in slots)
 
-    def emptied(e: int) -> dict[int, list[Slot]] | None:
-        """The other sheets' new layouts once every part of sheet ``e`` has joined one, or None."""
+    def join(slots: list[Slot], i: int) -> list[Slot] | None:
+        """Sheet ``slots`` laid out afresh with part i, or None."""
         nonlocal spent
+        key = (frozenset(k for k, _, _ in slots), i)
+        if key in failed:
+            return None
+        members, oris, cost = sparrow.attempt(slots, i)
+        if spent + cost > cap:
+            raise OutOfBudget(spent)
+        spent += cost
+        laid = sparrow.sheet(members, oris)
+        if progress:
+            progress(spent, len(sheets))
+        if laid is None:
+            failed.add(key)
+        return laid
+
+    def moves(i: int, now: dict[int, list[Slot]]) -> list[tuple[int, int | None]]:
+        """Part i's likeliest moves into the sheets ``now``: (sheet, None) to join it, or (sheet,
+        part) to take that part's place there."""
+        area = items[i].area
+        fills = {j: fill(s) for j, s in now.items()}
+        found = []
+        for j, slots in now.items():
+            if fills[j] + area <= usable:
+                found.append((fills[j] + area, j, -1))
+            rest = sorted((fills[k] for k in now if k != j))
+            smaller = sorted((q for q, _, _ in slots if items[q].area < area and items[q].cls != items[i].cls),
+                             key=lambda q: (-round(items[q].area, 1), items[q].part.id))[:ELIM_SWAPS]
+            for q in smaller:
+                after = max(fills[j] - items[q].area + area, rest[0] + items[q].area if rest else np.inf)
+                if after <= usable:
+                    found.append((after, j, q))
+        found.sort(key=lambda m: (round(m[0], 1), m[1], m[2]))
+        return [(j, None if q < 0 else q) for _, j, q in found[:ELIM_MOVES]]
+
+    def emptied(e: int) -> dict[int, list[Slot]] | None:
+        """The other sheets' new layouts once every part of sheet ``e`` has found a place, or None."""
         trial: dict[int, list[Slot]] = {}
         for i in sorted((i for i, _, _ in sheets[e]), key=lambda i: (-round(items[i].area, 1), items[i].part.id)):
             now = {j: trial.get(j, s) for j, s in enumerate(sheets) if j != e}
-            targets = sorted((j for j in now if fill(now[j]) + items[i].area <= usable),
-                             key=lambda j: (fill(now[j]), j))
-            for j in targets[:ELIM_TARGETS]:
-                key = (frozenset(k for k, _, _ in now[j]), i)
-                if key in failed:
+            for j, q in moves(i, now):
+                laid = join(now[j] if q is None else [s for s in now[j] if s[0] != q], i)
+                if laid is None:
                     continue
-                members, oris, cost = sparrow.attempt(now[j], i)
-                if spent + cost > cap:
-                    raise OutOfBudget(spent)
-                spent += cost
-                laid = sparrow.sheet(members, oris)
-                if progress:
-                    progress(spent, len(sheets))
-                if laid is not None:
+                if q is None:
                     trial[j] = laid
                     break
-                failed.add(key)
+                left = {k: s for k, s in now.items() if k != j}
+                homes = sorted((k for k in left if fill(left[k]) + items[q].area <= usable),
+                               key=lambda k: (round(fill(left[k]), 1), k))[:ELIM_SWAP_TARGETS]
+                home = next(((k, put) for k in homes if (put := join(left[k], q)) is not None), None)
+                if home is not None:
+                    trial[j], trial[home[0]] = laid, home[1]
+                    break
             else:
                 return None
         return trial
@@ -765,16 +802,23 @@ def colour_budget(parts: Sequence[Part], spec: SheetSpec, colour: str, max_evalu
     return max(1, int(budget * sum(p.colour == colour for p in parts) / max(1, len(parts))))
 
 
+def compaction_budget(parts: Sequence[Part], spec: SheetSpec, colour: str) -> int:
+    """One colour's share of the compaction budget, in proportion to its part area: sparrow lays out
+    whole sheets, and a colour's sheets go with its area, not its part count."""
+    total = int(spec.compaction * EVALUATIONS_PER_SECOND)
+    areas = {c: sum(p.area() for p in parts if p.colour == c) for c in colours_of(parts)}
+    return int(total * areas.get(colour, 0.0) / max(1e-9, sum(areas.values()))) if total else 0
+
+
 def nest_colour(parts: Iterable[Part], spec: SheetSpec, colour: str, progress: Progress | None = None,
                 max_evaluations: int | None = None, label: str | None = None) -> NestResult:
     """The sheets of one colour of ``parts`` (numbered from 0) within that colour's budget share (and
-    its share of ``spec.compaction``); the colours of a set are independent, so they can be nested
-    side by side and joined by ``merge``. Progress messages start with ``label`` (default: the
-    colour and a colon)."""
+    its share of ``spec.compaction``, see ``compaction_budget``); the colours of a set are
+    independent, so they can be nested side by side and joined by ``merge``. Progress messages
+    start with ``label`` (default: the colour and a colon)."""
     parts = _checked(parts, spec)
     budget = colour_budget(parts, spec, colour, max_evaluations)
-    compaction = int(spec.compaction * EVALUATIONS_PER_SECOND)
-    compaction = colour_budget(parts, spec, colour, compaction) if compaction else 0
+    compaction = compaction_budget(parts, spec, colour)
     group = [p for p in parts if p.colour == colour]
     sheets, items, bad, ev = _nest_colour(group, spec, budget, progress, f"{colour}: " if label is None else label,
                                           compaction)

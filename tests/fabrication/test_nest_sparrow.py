@@ -10,6 +10,7 @@ import pytest
 from occa_build.fabrication import nest_sparrow, nesting
 from occa_build.fabrication.nest_geometry import transform
 from occa_build.fabrication.nesting import NestResult, SheetSpec, nest
+from occa_build.fabrication.parts import Part
 from synthparts import strip_part
 from test_nest_raster import _c_and_square
 from test_nesting import check_layout
@@ -76,6 +77,36 @@ def test_compaction_puts_the_square_inside_the_c():
     assert nest(parts, spec, max_evaluations=1) == once
 
 
+def _bar(pid: str, length: float) -> Part:
+    outline = np.array([[0.0, 0.0], [length, 0.0], [length, 190.0], [0.0, 190.0]])
+    return Part(id=pid, colour="outer", outline=outline, holes=np.zeros((0, 2)), hole_diameter=np.zeros(0),
+                hole_rivets=np.zeros(0, np.int64))
+
+
+def test_a_part_with_no_room_anywhere_takes_a_smaller_parts_place(monkeypatch):
+    """Bars as wide as the sheet, so a sheet holds bars end to end, 10 mm apart, in 1000 mm: X holds
+    480, J 300 + 300 + 180, K 680. The 480 bar fits neither J nor K, so X empties only if it takes
+    the place of a 300 bar in J (980 mm), which joins K (990 mm). With X the only sheet to empty,
+    this swap is the one way to two sheets."""
+    monkeypatch.setattr(nesting, "ELIM_CANDIDATES", 1)
+    parts = [_bar("X-480", 480), _bar("J-300a", 300), _bar("J-300b", 300), _bar("J-180", 180), _bar("K-680", 680)]
+    spec = SheetSpec(width=1020, height=220, margin=10, spacing=10, rotation="locked")
+    items, bad = nesting._prepare(parts, spec, 0)
+    assert not bad
+    index = {it.part.id: k for k, it in enumerate(items)}
+    start = []
+    for group in (["X-480"], ["J-300a", "J-300b", "J-180"], ["K-680"]):
+        sheets, _ = nesting._pack(items, [index[g] for g in group], spec, 0, 1.0)
+        assert len(sheets) == 1
+        start += sheets
+    merged, spent = nesting._eliminate(items, start, spec, 0, 10 ** 9)
+    assert len(merged) == 2 and spent > 0
+    result = NestResult(tuple(nesting.sheet_layouts(merged, items, "outer", spec)), (), 0)
+    check_layout(parts, result, spec)
+    together = sorted(sorted(items[i].part.id[0] for i, _, _ in s) for s in merged)
+    assert together == [["J", "J", "X"], ["J", "K"]]
+
+
 def test_parts_nearly_as_wide_as_the_sheet_use_it_edge_to_edge():
     """Sparrow keeps its separation from the strip's walls as well as between parts; the sheet's
     margin is its only edge clearance, so a part 4 mm narrower than the usable width still fits
@@ -92,3 +123,14 @@ def test_parts_nearly_as_wide_as_the_sheet_use_it_edge_to_edge():
     assert all(b[0] - a[1] >= gap for a, b in zip(spans, spans[1:]))
     long = np.array([[0.0, 0.0], [326.7, 0.0], [326.7, 196.0], [0.0, 196.0]])  # 3 x 326.7 + 2 x 10 = 1000.1
     assert nest_sparrow.lay_out([long] * 3, [[0.0]] * 3, strip, gap) is None
+
+
+def test_compaction_is_shared_by_part_area():
+    """Sparrow's work is whole sheets, so a colour's compaction share follows its part area: one
+    large outer bar against three small inner ones (a quarter of the area) gets three quarters."""
+    parts = [replace(_bar(f"I-{k}", 100), colour="inner") for k in range(3)] + [_bar("O-0", 900)]
+    spec = SheetSpec(compaction=8.0)
+    shares = {c: nesting.compaction_budget(parts, spec, c) for c in ("inner", "outer")}
+    total = 8.0 * nesting.EVALUATIONS_PER_SECOND
+    assert shares["inner"] == pytest.approx(total / 4, abs=1) and shares["outer"] == pytest.approx(3 * total / 4, abs=1)
+    assert nesting.compaction_budget(parts, SheetSpec(), "outer") == 0
