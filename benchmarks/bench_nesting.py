@@ -3,7 +3,7 @@
 Usage:
     python benchmarks/bench_nesting.py [--project projects/occa.toml] [--set occa|arcs|both]
                                        [--parts FILE.json|FILE.npz]
-                                       [--budget 30] [--compaction 30] [--peer-seconds 30] [--no-peers]
+                                       [--budget 30] [--compaction 50] [--peer-seconds 30] [--no-peers]
 
 A parts file holds a list of parts. JSON: ``[{"id", "colour", "outline": [[x, y], ...],
 "holes": [[x, y], ...], "hole_diameter": [...], "engraving": [[[x, y], ...], ...]}, ...]``
@@ -187,9 +187,9 @@ def run_libnest2d(parts: list[Part], gap: float, rotations: int) -> dict | None:
 
 
 def _spyrrow_orientations(p: Part, rotation: str, step: float) -> list[float] | None:
-    """Orientations spyrrow may use. 'free' is continuous, but spyrrow's first placement cannot find
-    the one exact angle at which a part nearly as wide as the strip fits (Occa's B-38b: 971 mm in a
-    980 mm strip), so free parts get a 5-degree grid plus both angles laying their long side along it."""
+    """Orientations spyrrow may use. 'free' could be continuous, but a 5-degree grid plus both angles
+    laying a part's long side along the strip gave spyrrow the denser strip on Occa's real parts
+    (52.6 % against 52.0 % continuous, 30 s each), so free parts get that."""
     if rotation == "locked":
         return [0.0, 180.0]
     if rotation == "steps":
@@ -270,8 +270,9 @@ def main() -> None:
                     help="project whose real parts are nested (default projects/occa.toml; 'none' to skip)")
     ap.add_argument("--parts", type=Path, help="JSON or NPZ file of parts to nest instead of the synthetic sets")
     ap.add_argument("--budget", type=float, default=30.0, help="our time budget, s (deterministic evaluation budget)")
-    ap.add_argument("--compaction", type=float, default=30.0,
-                    help="our sparrow compaction budget for the second row, s (0: no second row)")
+    ap.add_argument("--compaction", type=float, default=50.0,
+                    help="our sparrow compaction budget for the second row, s (0: no second row; the "
+                         "default keeps the row, both colours side by side, under the goal's 60 s on 2 cores)")
     ap.add_argument("--peer-seconds", type=float, default=30.0, help="spyrrow time budget, s")
     ap.add_argument("--spacing", type=float, default=None)
     ap.add_argument("--rotation", choices=["free", "steps", "locked"], default=None)
