@@ -624,11 +624,11 @@ def _eliminate(items: list[_Item], sheets: list[list[Slot]], spec: SheetSpec, u_
         for j, slots in now.items():
             if fills[j] + area <= usable:
                 found.append((fills[j] + area, j, -1))
-            rest = sorted((fills[k] for k in now if k != j))
+            emptiest = min((fills[k] for k in now if k != j), default=np.inf)
             smaller = sorted((q for q, _, _ in slots if items[q].area < area and items[q].cls != items[i].cls),
                              key=lambda q: (-round(items[q].area, 1), items[q].part.id))[:ELIM_SWAPS]
             for q in smaller:
-                after = max(fills[j] - items[q].area + area, rest[0] + items[q].area if rest else np.inf)
+                after = max(fills[j] - items[q].area + area, emptiest + items[q].area)
                 if after <= usable:
                     found.append((after, j, q))
         found.sort(key=lambda m: (round(m[0], 1), m[1], m[2]))
