@@ -111,7 +111,7 @@ def test_parts_nearly_as_wide_as_the_sheet_use_it_edge_to_edge():
     """Sparrow keeps its separation from the strip's walls as well as between parts; the sheet's
     margin is its only edge clearance, so a part 4 mm narrower than the usable width still fits
     (it once made sparrow fail to place it at all), and so do bars end to end up to the full
-    usable length, but not 10 mm more."""
+    usable length, but not 0.1 mm more."""
     bar = np.array([[0.0, 0.0], [300.0, 0.0], [300.0, 196.0], [0.0, 196.0]])
     strip, gap = (1000.0, 200.0), 10.0
     poses = nest_sparrow.lay_out([bar, bar, bar], [[0.0]] * 3, strip, gap)
