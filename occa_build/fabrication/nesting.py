@@ -580,15 +580,18 @@ class _Sparrow:
 
 
 def _eliminate(items: list[_Item], sheets: list[list[Slot]], spec: SheetSpec, u_axis: int, cap: float,
-               progress: Callable[[float, int], None] | None = None) -> tuple[list[list[Slot]], float]:
+               progress: Callable[[float, int], None] | None = None,
+               kit: _RasterKit | None = None) -> tuple[list[list[Slot]], float]:
     """One sheet fewer, again and again. Each part of one of the ELIM_CANDIDATES emptiest sheets
     (those whose largest part is smallest first: the likeliest to empty), largest part first, takes
     the first of its ELIM_MOVES likeliest moves that sparrow can lay out: joining another sheet, or
     a swap, taking the place of a smaller part of another sheet, which in turn joins one of the
     ELIM_SWAP_TARGETS emptiest sheets left. Moves are tried emptiest outcome first (a swap counts its
     fuller sheet). A sheet whose parts all find a place is dropped; otherwise nothing it tried is
-    kept. Returns the sheets and the evaluations spent; stops rather than spend more than ``cap``
-    (see SPARROW_CALL)."""
+    kept. With a raster ``kit``, a part that fits a sheet's free space as it is laid out goes there
+    first-fit, with no sparrow attempt (a sparrow layout leaves its free space in one piece at the
+    far end, and a move is often that easy). Returns the sheets and the evaluations spent; stops
+    rather than spend more than ``cap`` (see SPARROW_CALL)."""
     sparrow = _Sparrow(items, spec, u_axis)
     usable = (spec.width - 2 * spec.margin) * (spec.height - 2 * spec.margin)
     sheets = list(sheets)
@@ -604,6 +607,14 @@ def _eliminate(items: list[_Item], sheets: list[list[Slot]], spec: SheetSpec, u_
         key = (frozenset(k for k, _, _ in slots), i)
         if key in failed:
             return None
+        if kit is not None:
+            try:
+                placed, left, ev = kit.pockets(slots, [i], cap - spent)
+            except OutOfBudget:
+                raise OutOfBudget(spent) from None
+            spent += ev
+            if not left and _spaced(items, [placed], spec):
+                return placed
         members, oris, cost = sparrow.attempt(slots, i)
         if spent + cost > cap:
             raise OutOfBudget(spent)
@@ -765,7 +776,7 @@ def _nest_colour(parts: Sequence[Part], spec: SheetSpec, budget: int, progress: 
     if compaction > 0 and len(best_layout()) > 1:
         before = spent
         fewer, ev = _eliminate(items, best_layout(), spec, u_axis, compaction,
-                               lambda used, n: report("sparrow compaction", before + used, n))
+                               lambda used, n: report("sparrow compaction", before + used, n), kit)
         spent += ev
         found.append(fewer)
     return best_layout(), items, bad, int(spent)

@@ -62,6 +62,25 @@ def test_elimination_never_spends_more_than_its_cap():
         assert nesting._spaced(items, some, spec)
 
 
+def test_a_part_that_fits_a_sheet_as_it_is_needs_no_sparrow(monkeypatch):
+    """With the raster kit, parts that fit another sheet's free space go there first-fit: five short
+    strips, one per sheet, end on one sheet without a single sparrow layout."""
+    def no_sparrow(*args, **kwargs):
+        raise AssertionError("sparrow was asked to lay out a sheet")
+
+    parts = _lone_strips()
+    spec = SheetSpec(rotation="free", spacing=5.0)
+    items, _ = nesting._prepare(parts, spec, 1)
+    alone = _alone(items, spec, 1)
+    kit = nesting._RasterKit.make(items, spec, 1)
+    monkeypatch.setattr(nest_sparrow, "lay_out", no_sparrow)
+    merged, spent = nesting._eliminate(items, alone, spec, 1, 10 ** 9, kit=kit)
+    assert len(merged) == 1 and 0 < spent < nesting.SPARROW_CALL[0]
+    check_layout(parts, NestResult(tuple(nesting.sheet_layouts(merged, items, "outer", spec)), (), 0), spec)
+    with pytest.raises(AssertionError, match="sparrow"):
+        nesting._eliminate(items, alone, spec, 1, 10 ** 9)
+
+
 def test_compaction_puts_the_square_inside_the_c():
     """One greedy pass leaves the square on a sheet of its own (the skyline cannot reach into the C
     through its 100 mm mouth); with a compaction budget, sparrow lays the C's sheet out afresh with
