@@ -3,7 +3,8 @@
 Usage:
     python benchmarks/bench_nesting.py [--project projects/occa.toml] [--set occa|arcs|both]
                                        [--parts FILE.json|FILE.npz]
-                                       [--budget 30] [--compaction 50] [--peer-seconds 30] [--no-peers]
+                                       [--budget 30] [--compaction 50] [--peer-seconds 30 | --peer-evaluations N]
+                                       [--no-peers]
 
 A parts file holds a list of parts. JSON: ``[{"id", "colour", "outline": [[x, y], ...],
 "holes": [[x, y], ...], "hole_diameter": [...], "engraving": [[[x, y], ...], ...]}, ...]``
@@ -30,6 +31,7 @@ from occa_build.fabrication.nesting import SheetSpec, nest  # noqa: E402
 from occa_build.fabrication.parts import Part  # noqa: E402
 
 W, H, MARGIN = 1000.0, 1600.0, 10.0
+PEER_TIME_LIMIT = 24 * 3600  # s; with an evaluation budget, a limit never reached
 
 
 def part_from_arrays(pid: str, colour: str, outline, holes=None, diam=None, engraving=()) -> Part:
@@ -200,11 +202,13 @@ def _spyrrow_orientations(p: Part, rotation: str, step: float) -> list[float] | 
     return sorted({round(a, 6) for a in [*np.arange(0.0, 360.0, 5.0), along, (along + 180.0) % 360.0]})
 
 
-def run_spyrrow(parts: list[Part], gap: float, rotation: str, step: float, seconds: float) -> dict | None:
+def run_spyrrow(parts: list[Part], gap: float, rotation: str, step: float, seconds: float,
+                evaluations: int | None = None) -> dict | None:
     """spyrrow strip packing per colour: strip of usable sheet width, density = part area / strip area.
     Sparrow keeps its separation from the strip's walls too, where our sheets' margin is the only
     clearance at their edge, so its strip is wider by the separation on each side and the length it
-    reports is counted less the same."""
+    reports is counted less the same. Each colour gets half of ``seconds``, or, with ``evaluations``,
+    that many sparrow evaluations and no time limit: the same strip on every machine."""
     try:
         import spyrrow
     except ImportError:
@@ -217,8 +221,9 @@ def run_spyrrow(parts: list[Part], gap: float, rotation: str, step: float, secon
         items = [spyrrow.Item(p.id, [tuple(map(float, q)) for q in p.outline], demand=1,
                               allowed_orientations=_spyrrow_orientations(p, rotation, step)) for p in group]
         inst = spyrrow.StripPackingInstance(colour, W - 2 * MARGIN + 2 * gap, items)
-        cfg = spyrrow.StripPackingConfig(total_computation_time=per, min_items_separation=gap, seed=0,
-                                         num_workers=2)
+        limit = dict(total_computation_time=per) if evaluations is None else \
+            dict(total_computation_time=PEER_TIME_LIMIT, max_evaluations=int(evaluations))
+        cfg = spyrrow.StripPackingConfig(min_items_separation=gap, seed=0, num_workers=2, **limit)
         sol = inst.solve(cfg)
         lengths[colour] = sol.width - 2 * gap
         part_area += sum(map(area, group))
@@ -230,7 +235,7 @@ def run_spyrrow(parts: list[Part], gap: float, rotation: str, step: float, secon
 
 
 def bench(name: str, parts: list[Part], gap: float, rotation: str, step: float, budget: float,
-          peer_seconds: float, peers: bool, compaction: float = 0.0) -> None:
+          peer_seconds: float, peers: bool, compaction: float = 0.0, peer_evaluations: int | None = None) -> None:
     """Run every method on one part set and print a table."""
     total = sum(map(area, parts))
     print(f"\n## {name}: {len(parts)} parts, spacing {gap:g} mm, rotation {rotation}"
@@ -244,7 +249,9 @@ def bench(name: str, parts: list[Part], gap: float, rotation: str, step: float, 
         rows.append(("rectpack MaxRectsBssf (boxes)", run_rectpack(parts, gap)))
         n_rot = 4 if rotation != "free" else 8
         rows.append((f"python-libnest2d NFP ({n_rot} rot.)", run_libnest2d(parts, gap, n_rot)))
-        rows.append(("spyrrow strip (density; sheet-lengths)", run_spyrrow(parts, gap, rotation, step, peer_seconds)))
+        label = f"{peer_seconds:g} s" if peer_evaluations is None else f"{peer_evaluations:.3g} ev./colour"
+        rows.append((f"spyrrow strip, {label}",
+                     run_spyrrow(parts, gap, rotation, step, peer_seconds, peer_evaluations)))
     print(f"| {'method':40s} | sheets | {'per colour':30s} | utilisation | strip density | seconds |")
     print(f"|{'-' * 42}|--------|{'-' * 32}|-------------|---------------|---------|")
     for label, r in rows:
@@ -273,26 +280,30 @@ def main() -> None:
     ap.add_argument("--compaction", type=float, default=50.0,
                     help="our sparrow compaction budget for the second row, s (0: no second row; the "
                          "default keeps the row, both colours side by side, under the goal's 60 s on 2 cores)")
-    ap.add_argument("--peer-seconds", type=float, default=30.0, help="spyrrow time budget, s")
+    peer = ap.add_mutually_exclusive_group()
+    peer.add_argument("--peer-seconds", type=float, default=30.0, help="spyrrow time budget, s (half per colour)")
+    peer.add_argument("--peer-evaluations", type=float, default=None,
+                      help="spyrrow budget of evaluations per colour instead of time: its strip is then the "
+                           "same on every machine (the README gives its density at several budgets)")
     ap.add_argument("--spacing", type=float, default=None)
     ap.add_argument("--rotation", choices=["free", "steps", "locked"], default=None)
     ap.add_argument("--step", type=float, default=None)
     ap.add_argument("--no-peers", action="store_true")
     a = ap.parse_args()
-    peers = not a.no_peers
+    common = dict(budget=a.budget, peer_seconds=a.peer_seconds, peers=not a.no_peers, compaction=a.compaction,
+                  peer_evaluations=None if a.peer_evaluations is None else int(a.peer_evaluations))
     if a.parts:
-        bench(a.parts.name, load_parts(a.parts), a.spacing or 5.0, a.rotation or "free", a.step or 15.0,
-              a.budget, a.peer_seconds, peers, a.compaction)
+        bench(a.parts.name, load_parts(a.parts), a.spacing or 5.0, a.rotation or "free", a.step or 15.0, **common)
         return
     if str(a.project) != "none":
         bench(f"real parts of {a.project.name}", project_parts(a.project), a.spacing or 5.0, a.rotation or "free",
-              a.step or 15.0, a.budget, a.peer_seconds, peers, a.compaction)
+              a.step or 15.0, **common)
     if a.set in ("occa", "both"):
         bench("Occa-like (84 rings + 112 open strips)", occa_like(), a.spacing or 5.0, a.rotation or "free",
-              a.step or 15.0, a.budget, a.peer_seconds, peers, a.compaction)
+              a.step or 15.0, **common)
     if a.set in ("arcs", "both"):
         bench("curved arcs (research set)", arc_bands(), a.spacing or 3.0, a.rotation or "steps", a.step or 90.0,
-              a.budget, a.peer_seconds, peers, a.compaction)
+              **common)
 
 
 if __name__ == "__main__":
