@@ -279,6 +279,14 @@ class Strips(Section):
     tab_quads: int = Field(
         1, ge=1, le=8, description="Length of closure tabs and splice overlaps, in quads of the strip."
     )
+    splice_cost: float | None = Field(
+        None, gt=0, le=1,
+        description="What one more splice is worth, as a fraction of the cutter's bay area. A strip that "
+        "does not fit the bay is cut into the fewest pieces by default; with this, into the pieces whose "
+        "minimum rectangles plus this much per piece have the least total area, which may be more pieces "
+        "(more splices and rivets, fewer sheets: on Occa 0.15 gives 408 parts instead of 382, 64 sheets "
+        "instead of 68).",
+    )
 
 
 class Material(Section):

@@ -243,7 +243,7 @@ def _fab_params(p: Any, **extra: Any) -> Any:
     return fab.FabParams(
         inner=p.strips.inner, gap=p.strips.gap, allow_discontinuous=p.strips.allow_discontinuous,
         thickness=p.material.thickness, inner_prefix=p.tags.inner_prefix, outer_prefix=p.tags.outer_prefix,
-        tab_quads=p.strips.tab_quads, **extra,
+        tab_quads=p.strips.tab_quads, splice_cost=p.strips.splice_cost, **extra,
     )
 
 

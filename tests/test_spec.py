@@ -156,6 +156,15 @@ def test_bay_defaults_to_the_usable_sheet_and_may_not_exceed_it(project_file):
     assert msg.startswith("occa.toml:")
 
 
+def test_splice_cost_is_off_by_default_and_a_fraction_of_the_bay(project_file):
+    assert load(project_file(GOOD)).spec.strips.splice_cost is None
+    assert load(project_file("[strips]\nsplice_cost = 0.15\n")).spec.strips.splice_cost == 0.15
+    assert error_of(project_file, "[strips]\nsplice_cost = 0\n") == \
+        "occa.toml:2: strips.splice_cost: expected a positive number, got 0"
+    assert error_of(project_file, "[strips]\nsplice_cost = 1.5\n") == \
+        "occa.toml:2: strips.splice_cost: expected a number <= 1.0, got 1.5"
+
+
 def test_pvc_on_a_laser_is_refused_when_the_project_loads(project_file):
     laser = GOOD + '\n[material]\nname = "PVC"\n\n[cutter]\nkind = "laser"\nkerf = 0.2\n'
     msg = error_of(project_file, laser)

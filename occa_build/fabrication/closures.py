@@ -9,7 +9,9 @@ piece whose last segment's tab laps its own start (the closure); a part that doe
 cutter's bay at any rotation is cut at quad boundaries into the fewest segments that fit,
 with the cuts (and a split ring's seam) where the pieces' minimum rectangles have the least
 total area: a Y-shaped piece around a junction fills its rectangle worst, so the cuts go
-through the junction, and the sheets hold more parts.
+through the junction, and the sheets hold more parts. Given a price for a piece (the
+rectangle area a splice is worth), such a part is cut where pieces plus rectangle area cost
+least instead, which may be into more pieces: more splices, fewer sheets.
 """
 
 from __future__ import annotations
@@ -98,8 +100,10 @@ def _piece(n: int, closed: bool, a: int, length: int, tab_quads: int) -> tuple[n
 
 
 def plan_segments(strip_index: int, strip: Strip, tab_quads: int, measure: Measure, sizes: Sizes,
-                  tag: str = "") -> list[Segment]:
-    """Fewest segments of a strip that pass ``measure``; among those, the least total size.
+                  tag: str = "", piece_cost: float | None = None) -> list[Segment]:
+    """Fewest segments of a strip that pass ``measure``; among those, the least total size. With a
+    ``piece_cost`` (mm², the size a splice is worth) a strip that must be cut goes into the
+    segments of least total size plus ``piece_cost`` each, however many.
 
     ``measure(positions, is_tab)`` gives (None, minimum-rectangle area) when the developed piece
     is a simple polygon that fits the bay, else (the reason, 0). ``sizes(positions)`` estimates
@@ -125,7 +129,7 @@ def plan_segments(strip_index: int, strip: Strip, tab_quads: int, measure: Measu
                 cost[a, k] = int(round(float(area[j])))
     exact: set[tuple[int, int, int]] = set()  # (start, length, tab) measured as cut
     while True:
-        best = _cheapest_cover(n, closed, cost)
+        best = _cheapest_cover(n, closed, cost, piece_cost)
         if best is None:  # the estimates barred a single quad: measure them all
             for a in range(n):
                 why, c = measure(*_piece(n, closed, a, 1, tab_quads))
@@ -151,10 +155,14 @@ def plan_segments(strip_index: int, strip: Strip, tab_quads: int, measure: Measu
                 cost[key] = int(round(c))
 
 
-def _cheapest_cover(n: int, closed: bool, cost: dict[tuple[int, int], int]) -> tuple[int, list[int]] | None:
+def _cheapest_cover(n: int, closed: bool, cost: dict[tuple[int, int], int],
+                    piece_cost: float | None = None) -> tuple[int, list[int]] | None:
     """(seam, stops) of the fewest feasible pieces covering the strip, then the least total cost,
-    then the lowest positions; pieces are ``cost`` keys (start mod n, length)."""
+    then the lowest positions; pieces are ``cost`` keys (start mod n, length). With a
+    ``piece_cost``, the least total cost plus that much per piece comes first, then the fewest
+    pieces."""
     longest = max((length for _, length in cost), default=0)
+    price = 0 if piece_cost is None else int(round(piece_cost))
     seams = range(min(n, longest)) if closed else range(1)
     best: tuple | None = None
     for seam in seams:  # every cover of a ring cuts somewhere before its longest piece ends
@@ -166,7 +174,8 @@ def _cheapest_cover(n: int, closed: bool, cost: dict[tuple[int, int], int]) -> t
                 c = cost.get(((seam + m - length) % n, length))
                 if prev is None or c is None:
                     continue
-                cand = (prev[0] + 1, prev[1] + c, prev[2] + (seam + m,))
+                cand = ((prev[0] + 1, prev[1] + c) if piece_cost is None else (prev[0] + c + price, prev[1] + 1)) \
+                    + (prev[2] + (seam + m,),)
                 if reach[m] is None or cand < reach[m]:
                     reach[m] = cand
         if reach[n] is not None:

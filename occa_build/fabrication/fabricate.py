@@ -60,6 +60,7 @@ class FabParams:
     engrave: bool = True  # tags.engrave
     bay: tuple[float, float] = (980.0, 1580.0)  # cutter.bay (splice planning only)
     tab_quads: int = 1  # proposed: strips.tab_quads
+    splice_cost: float | None = None  # strips.splice_cost (a fraction of the bay's area; None: fewest pieces)
     lap_rivets: int = 2  # proposed: rivets.lap_rivets (per lapped quad, even)
     label_height: float = 0.0  # proposed: tags.label_height (0 = text_height / 2, at least 2.5)
     engrave_margin: float = 1.0  # proposed: tags.margin
@@ -99,6 +100,7 @@ def _cells(strips: StripSet, seg: Segment, p: FabParams) -> tuple[np.ndarray, np
 def _plan(v: np.ndarray, f: np.ndarray, vn: np.ndarray, diag: np.ndarray, strips: StripSet,
           tags: tuple[str, ...], p: FabParams) -> list[Segment]:
     segs: list[Segment] = []
+    price = None if p.splice_cost is None else p.splice_cost * p.bay[0] * p.bay[1]
     for i, s in enumerate(strips.strips):
         body = layer_offset(s.colour, p.thickness)
         tab = layer_offset(s.colour, p.thickness, True)
@@ -121,7 +123,7 @@ def _plan(v: np.ndarray, f: np.ndarray, vn: np.ndarray, diag: np.ndarray, strips
             near = sides - SIZE_SLACK  # candidates within the estimate's error are checked exactly
             return sides.prod(axis=1), simple & (near[:, 0] <= min(p.bay)) & (near[:, 1] <= max(p.bay))
 
-        segs.extend(plan_segments(i, s, p.tab_quads, measure, sizes, tags[i]))
+        segs.extend(plan_segments(i, s, p.tab_quads, measure, sizes, tags[i], price))
     return segs
 
 

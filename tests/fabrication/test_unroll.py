@@ -209,6 +209,26 @@ def test_splits_have_the_fewest_pieces_and_the_least_rectangle_area(case):
         assert chosen <= 1.01 * best, (i, chosen, best)
 
 
+def test_a_splice_cost_buys_more_pieces_where_they_save_that_much_rectangle_area():
+    """With ``splice_cost``, against every cut of every split strip (up to 4 pieces): no cover
+    has a smaller total rectangle area plus the cost per piece (to the planner's 1 % estimate),
+    and some strips take more than the fewest pieces for it (the default planner fails this)."""
+    x, f = mesh("four")
+    bay = (980.0, 1580.0)
+    price = 0.1 * bay[0] * bay[1]
+    fewest = fabricate(x, f, FabParams(bay=bay))
+    fab = fabricate(x, f, FabParams(bay=bay, splice_cost=0.1))
+    more = 0
+    for i in sorted({g.strip for g in fab.segments if g.count > 1}):
+        k = sum(g.strip == i for g in fab.segments)
+        more += k > sum(g.strip == i for g in fewest.segments)
+        chosen = sum(np.prod(min_rectangle(p.outline)) for p, g in zip(fab.parts, fab.segments) if g.strip == i)
+        covers = _brute_force_covers(x, f, fab, i, bay)
+        best = min(area + price * pieces for pieces, area in covers)
+        assert chosen + price * k <= 1.01 * best, (i, k, chosen, best)
+    assert more > 0
+
+
 def test_small_rings_close_on_one_tab():
     base = topologies.catenoid(150.0, 120.0, 16, 3)
     x, _ = relax_minimal(base.mesh)
