@@ -216,7 +216,7 @@ def test_a_splice_cost_buys_more_pieces_where_they_save_that_much_rectangle_area
     x, f = mesh("four")
     bay = (980.0, 1580.0)
     price = 0.1 * bay[0] * bay[1]
-    fewest = fabricate(x, f, FabParams(bay=bay))
+    _, _, fewest = build("four")
     fab = fabricate(x, f, FabParams(bay=bay, splice_cost=0.1))
     more = 0
     for i in sorted({g.strip for g in fab.segments if g.count > 1}):
