@@ -469,7 +469,7 @@ POCKET_COST = 2.2  # a skyline pass with pocket filling costs about this many pl
 
 
 def _repack_tail(items: list[_Item], sheets: list[list[Slot]], spec: SheetSpec, u_axis: int, kit: _RasterKit,
-                 variants: Sequence[tuple[Sequence[int], float]], cap: float,
+                 variants: Sequence[tuple[Sequence[int], float]], cap: float, patterns: "_Patterns | None" = None,
                  progress: Callable[[float, int], None] | None = None) -> tuple[list[list[Slot]], float]:
     """Fewer sheets for the emptiest ones. The parts of the k emptiest sheets (k from TAIL_SIZES)
     are packed again, by a raster first-fit and by a skyline pass with pocket filling for each
@@ -492,10 +492,14 @@ def _repack_tail(items: list[_Item], sheets: list[list[Slot]], spec: SheetSpec, 
             spent += ev
             if found is None:
                 break
+            if patterns is not None:
+                patterns.add(found)
             for order, weight in variants:
                 packed, ev = _pack(items, [i for i in order if i in member], spec, u_axis, weight, kit=kit,
                                    cap=cap - spent)
                 spent += ev
+                if patterns is not None:
+                    patterns.add(packed)
                 if _cost(packed, items) < _cost(found, items):
                     found = packed
         except OutOfBudget as stop:
@@ -519,6 +523,7 @@ ELIM_CANDIDATES = 6  # emptiest sheets that the elimination tries to empty
 ELIM_MOVES = 12  # moves tried for each of their parts before the sheet is given up
 ELIM_SWAPS = 2  # smaller parts of another sheet (largest first) whose place a part may take
 ELIM_SWAP_TARGETS = 4  # emptiest sheets tried for a part that gave up its place
+RECOMBINE_SHARE = 0.35  # of the compaction budget kept from the elimination for the recombination
 
 
 class _Sparrow:
@@ -579,52 +584,77 @@ class _Sparrow:
         return out if _spaced(self.items, [out], self.spec) else None
 
 
-def _eliminate(items: list[_Item], sheets: list[list[Slot]], spec: SheetSpec, u_axis: int, cap: float,
-               progress: Callable[[float, int], None] | None = None,
-               kit: _RasterKit | None = None) -> tuple[list[list[Slot]], float]:
+class _Joiner:
+    """Sheets laid out afresh with one more part: by the raster kit's first-fit in the sheet's free
+    space when it has room as it is laid out (a sparrow layout leaves its free space in one piece
+    at the far end, and a move is often that easy), else by sparrow. Counts the evaluations spent
+    and raises OutOfBudget rather than pass ``cap`` (see SPARROW_CALL); a failed attempt is not
+    tried again. Every layout it makes joins ``patterns``."""
+
+    def __init__(self, items: list[_Item], spec: SheetSpec, u_axis: int, cap: float, kit: _RasterKit | None,
+                 patterns: "_Patterns | None" = None, progress: Callable[[float], None] | None = None) -> None:
+        self.items, self.spec, self.cap, self.kit, self.patterns = items, spec, cap, kit, patterns
+        self.sparrow = _Sparrow(items, spec, u_axis)
+        self.progress = progress
+        self.spent = 0.0
+        self.failed: set[tuple[frozenset[int], int]] = set()
+
+    def join(self, slots: list[Slot], i: int) -> list[Slot] | None:
+        """Sheet ``slots`` laid out afresh with part i, or None."""
+        key = (frozenset(k for k, _, _ in slots), i)
+        if key in self.failed:
+            return None
+        return self.fit(slots, i) or self.relay(slots, i)
+
+    def fit(self, slots: list[Slot], i: int) -> list[Slot] | None:
+        """Sheet ``slots`` with part i in its free space as it is laid out (raster first-fit), or None."""
+        if self.kit is None:
+            return None
+        try:
+            placed, left, ev = self.kit.pockets(slots, [i], self.cap - self.spent)
+        except OutOfBudget:
+            raise OutOfBudget(self.spent) from None
+        self.spent += ev
+        return placed if not left and _spaced(self.items, [placed], self.spec) else None
+
+    def relay(self, slots: list[Slot], i: int) -> list[Slot] | None:
+        """Sheet ``slots`` laid out afresh by sparrow with part i, or None."""
+        key = (frozenset(k for k, _, _ in slots), i)
+        if key in self.failed:
+            return None
+        members, oris, cost = self.sparrow.attempt(slots, i)
+        if self.spent + cost > self.cap:
+            raise OutOfBudget(self.spent)
+        self.spent += cost
+        laid = self.sparrow.sheet(members, oris)
+        if self.progress:
+            self.progress(self.spent)
+        if laid is None:
+            self.failed.add(key)
+        elif self.patterns is not None:
+            self.patterns.add([laid])
+        return laid
+
+
+def _eliminate(items: list[_Item], sheets: list[list[Slot]], joiner: _Joiner,
+               progress: Callable[[float, int], None] | None = None) -> list[list[Slot]]:
     """One sheet fewer, again and again. Each part of one of the ELIM_CANDIDATES emptiest sheets
     (those whose largest part is smallest first: the likeliest to empty), largest part first, takes
-    the first of its ELIM_MOVES likeliest moves that sparrow can lay out: joining another sheet, or
-    a swap, taking the place of a smaller part of another sheet, which in turn joins one of the
-    ELIM_SWAP_TARGETS emptiest sheets left. Moves are tried emptiest outcome first (a swap counts its
-    fuller sheet). A sheet whose parts all find a place is dropped; otherwise nothing it tried is
-    kept. With a raster ``kit``, a part that fits a sheet's free space as it is laid out goes there
-    first-fit, with no sparrow attempt (a sparrow layout leaves its free space in one piece at the
-    far end, and a move is often that easy). Returns the sheets and the evaluations spent; stops
-    rather than spend more than ``cap`` (see SPARROW_CALL)."""
-    sparrow = _Sparrow(items, spec, u_axis)
+    the first of its ELIM_MOVES likeliest moves that the ``joiner`` can lay out: joining another
+    sheet, or a swap, taking the place of a smaller part of another sheet, which in turn joins one
+    of the ELIM_SWAP_TARGETS emptiest sheets left. Moves are tried emptiest outcome first (a swap
+    counts its fuller sheet). A sheet whose parts all find a place is dropped; otherwise nothing it
+    tried is kept. Returns the sheets; stops when the joiner's budget runs out."""
+    spec = joiner.spec
     usable = (spec.width - 2 * spec.margin) * (spec.height - 2 * spec.margin)
     sheets = list(sheets)
-    spent = 0.0
-    failed: set[tuple[frozenset[int], int]] = set()
+    if progress:
+        joiner.progress = lambda used: progress(used, len(sheets))
 
     def fill(slots: list[Slot]) -> float:
         return sum(items[i].area for i, _, _ in slots)
 
-    def join(slots: list[Slot], i: int) -> list[Slot] | None:
-        """Sheet ``slots`` laid out afresh with part i, or None."""
-        nonlocal spent
-        key = (frozenset(k for k, _, _ in slots), i)
-        if key in failed:
-            return None
-        if kit is not None:
-            try:
-                placed, left, ev = kit.pockets(slots, [i], cap - spent)
-            except OutOfBudget:
-                raise OutOfBudget(spent) from None
-            spent += ev
-            if not left and _spaced(items, [placed], spec):
-                return placed
-        members, oris, cost = sparrow.attempt(slots, i)
-        if spent + cost > cap:
-            raise OutOfBudget(spent)
-        spent += cost
-        laid = sparrow.sheet(members, oris)
-        if progress:
-            progress(spent, len(sheets))
-        if laid is None:
-            failed.add(key)
-        return laid
+    join = joiner.join
 
     def moves(i: int, now: dict[int, list[Slot]]) -> list[tuple[int, int | None]]:
         """Part i's likeliest moves into the sheets ``now``: (sheet, None) to join it, or (sheet,
@@ -682,7 +712,103 @@ def _eliminate(items: list[_Item], sheets: list[list[Slot]], spec: SheetSpec, u_
                 break
     except OutOfBudget:
         pass
-    return sheets, spent
+    return sheets
+
+
+class _Patterns:
+    """Every sheet layout the stages made, one per multiset of congruence classes (the first made)."""
+
+    def __init__(self, items: list[_Item]) -> None:
+        self.items = items
+        self.layouts: dict[tuple[tuple[int, int], ...], list[Slot]] = {}
+
+    def key(self, slots: list[Slot]) -> tuple[tuple[int, int], ...]:
+        classes = sorted(self.items[i].cls for i, _, _ in slots)
+        return tuple((c, classes.count(c)) for c in sorted(set(classes)))
+
+    def add(self, sheets: Iterable[list[Slot]] | None) -> None:
+        for slots in sheets or ():
+            if slots:
+                self.layouts.setdefault(self.key(slots), list(slots))
+
+    def drop(self, key: tuple[tuple[int, int], ...]) -> None:
+        self.layouts.pop(key, None)
+
+
+RECOMBINE_ROUNDS = 4  # integer programs per sheet count: each holds one more class the last could not place
+RECOMBINE_HOMES = 12  # emptiest sheets sparrow tries for a part the chosen layouts leave out
+RECOMBINE_COST = 5000.0  # budget evaluations charged per integer program (Occa: 0.1 to 0.3 s each)
+
+
+def _recombine(items: list[_Item], sheets: list[list[Slot]], patterns: _Patterns, joiner: _Joiner,
+               progress: Callable[[float, int], None] | None = None) -> list[list[Slot]]:
+    """One sheet fewer from the layouts already made: of every layout in ``patterns``, the n - 1
+    that hold the most part area (``nest_cover.max_cover``; a part twice held keeps one place),
+    with the parts they leave out joined to their emptiest sheets by the ``joiner``, largest part
+    first, at most ELIM_MOVES sheets each. A part that finds no room is held by the next integer
+    program (RECOMBINE_ROUNDS per sheet count). Again with n - 2 after a success; returns the
+    sheets, stopping when the joiner's budget runs out."""
+    from occa_build.fabrication.nest_cover import max_cover
+
+    spec = joiner.spec
+    usable = (spec.width - 2 * spec.margin) * (spec.height - 2 * spec.margin)
+    members: dict[int, list[int]] = {}
+    for i, it in enumerate(items):
+        members.setdefault(it.cls, []).append(i)
+    demand = {c: len(v) for c, v in members.items()}
+    weight = {c: (items[c].area / usable) ** 2 for c in members}
+    total = sum(it.area for it in items)
+
+    def fill(slots: list[Slot]) -> float:
+        return sum(items[i].area for i, _, _ in slots)
+
+    def attempt(n: int, held: frozenset[int]) -> tuple[list[list[Slot]] | None, int | None]:
+        """n sheets holding every part, or None and the class of the part that found no room."""
+        keys = list(patterns.layouts)
+        if joiner.spent + RECOMBINE_COST > joiner.cap:
+            raise OutOfBudget(joiner.spent)
+        joiner.spent += RECOMBINE_COST
+        chosen = max_cover([dict(k) for k in keys], demand, weight, n, held,
+                           [(fill(patterns.layouts[k]) / usable) ** 2 for k in keys])
+        if chosen is None:
+            return None, None
+        free = {c: list(v) for c, v in members.items()}
+        out = []
+        for p in chosen:
+            slots = [(free[items[i].cls].pop(0), r, off) for i, r, off in patterns.layouts[keys[p]]
+                     if free[items[i].cls]]
+            if not _spaced(items, [slots], spec):
+                patterns.drop(keys[p])
+                return None, -1
+            out.append(slots)
+        for i in sorted((i for v in free.values() for i in v), key=lambda i: (-round(items[i].area, 1), items[i].part.id)):
+            homes = sorted((k for k in range(len(out)) if fill(out[k]) + items[i].area <= usable),
+                           key=lambda k: (round(fill(out[k]), 1), k))
+            home = next(((k, laid) for k in homes if (laid := joiner.fit(out[k], i)) is not None), None) or \
+                next(((k, laid) for k in homes[:RECOMBINE_HOMES] if (laid := joiner.relay(out[k], i)) is not None), None)
+            if home is None:
+                return None, items[i].cls
+            out[home[0]] = home[1]
+        return out, None
+
+    sheets = list(sheets)
+    try:
+        while len(sheets) > 1 and total <= (len(sheets) - 1) * usable:
+            held: frozenset[int] = frozenset()
+            for _ in range(RECOMBINE_ROUNDS):
+                fewer, stuck = attempt(len(sheets) - 1, held)
+                if fewer is not None or stuck is None:
+                    break
+                held = held | {stuck} if stuck >= 0 else held
+            if fewer is None:
+                break
+            sheets = sorted(fewer, key=lambda s: (-round(fill(s), 1), min(items[i].part.id for i, _, _ in s)))
+            patterns.add(sheets)
+            if progress:
+                progress(joiner.spent, len(sheets))
+    except OutOfBudget:
+        pass
+    return sheets
 
 
 def _nest_colour(parts: Sequence[Part], spec: SheetSpec, budget: int, progress: Progress | None,
@@ -706,6 +832,7 @@ def _nest_colour(parts: Sequence[Part], spec: SheetSpec, budget: int, progress: 
 
     spent = 0.0
     best = None
+    patterns = _Patterns(items)
     candidates = [(o, w) for w in (1.0, 2.0, 4.0) for o in _orders(items)]
     costs: list[float] = []  # evaluations of each skyline pass so far: the next one costs about their mean
 
@@ -714,6 +841,7 @@ def _nest_colour(parts: Sequence[Part], spec: SheetSpec, budget: int, progress: 
         sheets, ev = _pack(items, order, spec, u_axis, weight)
         spent += ev
         costs.append(ev)
+        patterns.add(sheets)
         cost = _cost(sheets, items)
         if best is None or cost < best[0]:
             best = (cost, sheets, order, weight)
@@ -737,6 +865,7 @@ def _nest_colour(parts: Sequence[Part], spec: SheetSpec, budget: int, progress: 
                              kit=kit, bound=len(best[1]))
         spent += ev
         found += [raster] if raster is not None else []
+        patterns.add(raster)
     for order, weight in candidates[1:]:
         if spent + np.mean(costs) > budget or spent + (1 + POCKET_COST * (kit is not None)) * np.mean(costs) > limit:
             break
@@ -750,12 +879,13 @@ def _nest_colour(parts: Sequence[Part], spec: SheetSpec, budget: int, progress: 
             filled, ev = _pack(items, best[2], spec, u_axis, best[3], kit=kit, cap=limit - spent)
             spent += ev
             found += [filled] if _spaced(items, filled, spec) else []
+            patterns.add(filled)
         except OutOfBudget as stop:
             spent += stop.spent
         report("pocket filling", spent, len(best_layout()))
     if kit is not None and spent < limit:
         before = spent
-        tail, ev = _repack_tail(items, best_layout(), spec, u_axis, kit, [best[2:]], limit - spent,
+        tail, ev = _repack_tail(items, best_layout(), spec, u_axis, kit, [best[2:]], limit - spent, patterns,
                                 lambda used, n: report("repacking the emptiest sheets", before + used, n))
         spent += ev
         found.append(tail)
@@ -775,9 +905,14 @@ def _nest_colour(parts: Sequence[Part], spec: SheetSpec, budget: int, progress: 
         stall = 0 if skyline(order, weight)[0] < cost0[0] else stall + 1
     if compaction > 0 and len(best_layout()) > 1:
         before = spent
-        fewer, ev = _eliminate(items, best_layout(), spec, u_axis, compaction,
-                               lambda used, n: report("sparrow compaction", before + used, n), kit)
-        spent += ev
+        patterns.add(best_layout())
+        joiner = _Joiner(items, spec, u_axis, (1.0 - RECOMBINE_SHARE) * compaction, kit, patterns)
+        fewer = _eliminate(items, best_layout(), joiner,
+                           lambda used, n: report("sparrow compaction", before + used, n))
+        joiner.cap = compaction
+        fewer = _recombine(items, fewer, patterns, joiner,
+                           lambda used, n: report("recombining sheets", before + used, n))
+        spent += joiner.spent
         found.append(fewer)
     return best_layout(), items, bad, int(spent)
 

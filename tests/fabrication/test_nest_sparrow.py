@@ -26,6 +26,12 @@ def _lone_strips():
     return parts
 
 
+def _elim(items, sheets, spec, u_axis, cap, kit=None):
+    """The elimination's sheets and the evaluations it spent, with a joiner of that cap."""
+    joiner = nesting._Joiner(items, spec, u_axis, cap, kit)
+    return nesting._eliminate(items, sheets, joiner), joiner.spent
+
+
 def _alone(items, spec, u_axis):
     return [nesting._pack(items, [i], spec, u_axis, 1.0)[0][0] for i in range(len(items))]
 
@@ -39,7 +45,7 @@ def test_lone_parts_are_gathered_on_one_sheet_within_the_rules(width, height, ro
     items, bad = nesting._prepare(parts, spec, u_axis)
     classes = len({it.cls for it in items})
     assert not bad and classes == (4 if rotation == "locked" else 3)  # copies on the grid share a class
-    merged, spent = nesting._eliminate(items, _alone(items, spec, u_axis), spec, u_axis, 10 ** 9)
+    merged, spent = _elim(items, _alone(items, spec, u_axis), spec, u_axis, 10 ** 9)
     assert len(merged) == 1 and spent > 0
     result = NestResult(tuple(nesting.sheet_layouts(merged, items, "outer", spec)), (), 0)
     check_layout(parts, result, spec)  # every part once, inside the margins, the spacing kept
@@ -54,9 +60,9 @@ def test_elimination_never_spends_more_than_its_cap():
     spec = SheetSpec(rotation="free", spacing=5.0)
     items, _ = nesting._prepare(parts, spec, 1)
     alone = _alone(items, spec, 1)
-    merged, spent = nesting._eliminate(items, alone, spec, 1, 10 ** 9)
+    merged, spent = _elim(items, alone, spec, 1, 10 ** 9)
     for cap in (0, spent // 2):
-        some, used = nesting._eliminate(items, alone, spec, 1, cap)
+        some, used = _elim(items, alone, spec, 1, cap)
         assert used <= cap and len(merged) <= len(some) <= len(alone)
         assert sorted(i for s in some for i, _, _ in s) == list(range(len(items)))
         assert nesting._spaced(items, some, spec)
@@ -74,11 +80,11 @@ def test_a_part_that_fits_a_sheet_as_it_is_needs_no_sparrow(monkeypatch):
     alone = _alone(items, spec, 1)
     kit = nesting._RasterKit.make(items, spec, 1)
     monkeypatch.setattr(nest_sparrow, "lay_out", no_sparrow)
-    merged, spent = nesting._eliminate(items, alone, spec, 1, 10 ** 9, kit=kit)
+    merged, spent = _elim(items, alone, spec, 1, 10 ** 9, kit=kit)
     assert len(merged) == 1 and 0 < spent < nesting.SPARROW_CALL[0]
     check_layout(parts, NestResult(tuple(nesting.sheet_layouts(merged, items, "outer", spec)), (), 0), spec)
     with pytest.raises(AssertionError, match="sparrow"):
-        nesting._eliminate(items, alone, spec, 1, 10 ** 9)
+        _elim(items, alone, spec, 1, 10 ** 9)
 
 
 def test_compaction_puts_the_square_inside_the_c():
@@ -118,7 +124,7 @@ def test_a_part_with_no_room_anywhere_takes_a_smaller_parts_place(monkeypatch):
         sheets, _ = nesting._pack(items, [index[g] for g in group], spec, 0, 1.0)
         assert len(sheets) == 1
         start += sheets
-    merged, spent = nesting._eliminate(items, start, spec, 0, 10 ** 9)
+    merged, spent = _elim(items, start, spec, 0, 10 ** 9)
     assert len(merged) == 2 and spent > 0
     result = NestResult(tuple(nesting.sheet_layouts(merged, items, "outer", spec)), (), 0)
     check_layout(parts, result, spec)
@@ -153,3 +159,37 @@ def test_compaction_is_shared_by_part_area():
     total = 8.0 * nesting.EVALUATIONS_PER_SECOND
     assert shares["inner"] == pytest.approx(total / 4, abs=1) and shares["outer"] == pytest.approx(3 * total / 4, abs=1)
     assert nesting.compaction_budget(parts, SheetSpec(), "outer") == 0
+
+
+def test_recombination_takes_the_layouts_that_hold_most_and_fits_the_rest_in():
+    """Bars end to end, 10 mm apart, in 1000 mm: the sheets A+C, B+D and E as they stand, and the
+    layouts A+B (990 mm) and C+D (490 mm) made earlier. Two of the five layouts hold all but some
+    bars, which then find room on them: the only two sheets that hold all five are A+B and C+D+E
+    (980 mm)."""
+    parts = [_bar("A-490", 490), _bar("B-490", 490), _bar("C-300", 300), _bar("D-180", 180), _bar("E-480", 480)]
+    spec = SheetSpec(width=1020, height=220, margin=10, spacing=10, rotation="locked")
+    items, bad = nesting._prepare(parts, spec, 0)
+    assert not bad
+    index = {it.part.id[0]: k for k, it in enumerate(items)}
+
+    def sheet(group: str) -> list:
+        sheets, _ = nesting._pack(items, [index[g] for g in group], spec, 0, 1.0)
+        assert len(sheets) == 1
+        return sheets[0]
+
+    start = [sheet("AC"), sheet("BD"), sheet("E")]
+    patterns = nesting._Patterns(items)
+    patterns.add(start + [sheet("AB"), sheet("CD")])
+    kit = nesting._RasterKit.make(items, spec, 0)
+    joiner = nesting._Joiner(items, spec, 0, 10 ** 9, kit, patterns)
+    merged = nesting._recombine(items, start, patterns, joiner)
+    assert len(merged) == 2 and joiner.spent > 0
+    check_layout(parts, NestResult(tuple(nesting.sheet_layouts(merged, items, "outer", spec)), (), 0), spec)
+    together = sorted("".join(sorted(items[i].part.id[0] for i, _, _ in s)) for s in merged)
+    assert together == ["AB", "CDE"]
+    for cap in (0, joiner.spent // 2):
+        capped = nesting._Joiner(items, spec, 0, cap, kit, nesting._Patterns(items))
+        capped.patterns.add(patterns.layouts.values())
+        some = nesting._recombine(items, start, capped.patterns, capped)
+        assert capped.spent <= cap and len(some) in (2, 3)
+        assert sorted(i for s in some for i, _, _ in s) == list(range(len(items)))
