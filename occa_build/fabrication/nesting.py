@@ -737,6 +737,7 @@ class _Patterns:
 
 RECOMBINE_ROUNDS = 4  # integer programs per sheet count: each holds one more class the last could not place
 RECOMBINE_HOMES = 12  # emptiest sheets sparrow tries for a part the chosen layouts leave out
+RECOMBINE_PATTERNS = 2000  # fullest layouts the integer program chooses from (Occa: 100 to 200 per colour)
 RECOMBINE_COST = 5000.0  # budget evaluations charged per integer program (Occa: 0.1 to 0.3 s each)
 
 
@@ -763,8 +764,11 @@ def _recombine(items: list[_Item], sheets: list[list[Slot]], patterns: _Patterns
         return sum(items[i].area for i, _, _ in slots)
 
     def attempt(n: int, held: frozenset[int]) -> tuple[list[list[Slot]] | None, int | None]:
-        """n sheets holding every part, or None and the class of the part that found no room."""
+        """n sheets holding every part, or None and the class of the part that found no room (-1
+        when a chosen layout failed the exact check and left the pool; None when none was chosen)."""
         keys = list(patterns.layouts)
+        if len(keys) > RECOMBINE_PATTERNS:
+            keys = sorted(keys, key=lambda k: -fill(patterns.layouts[k]))[:RECOMBINE_PATTERNS]
         if joiner.spent + RECOMBINE_COST > joiner.cap:
             raise OutOfBudget(joiner.spent)
         joiner.spent += RECOMBINE_COST
@@ -792,6 +796,8 @@ def _recombine(items: list[_Item], sheets: list[list[Slot]], patterns: _Patterns
         return out, None
 
     sheets = list(sheets)
+    if progress:
+        joiner.progress = lambda used: progress(used, len(sheets))
     try:
         while len(sheets) > 1 and total <= (len(sheets) - 1) * usable:
             held: frozenset[int] = frozenset()

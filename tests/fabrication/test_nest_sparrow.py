@@ -187,6 +187,11 @@ def test_recombination_takes_the_layouts_that_hold_most_and_fits_the_rest_in():
     check_layout(parts, NestResult(tuple(nesting.sheet_layouts(merged, items, "outer", spec)), (), 0), spec)
     together = sorted("".join(sorted(items[i].part.id[0] for i, _, _ in s)) for s in merged)
     assert together == ["AB", "CDE"]
+    again = nesting._Patterns(items)
+    again.add(start + [sheet("AB"), sheet("CD")])
+    twice = nesting._recombine(items, start, again, nesting._Joiner(items, spec, 0, 10 ** 9, kit, again))
+    assert [[(i, r, tuple(off)) for i, r, off in s] for s in twice] == \
+        [[(i, r, tuple(off)) for i, r, off in s] for s in merged]  # the same on every run
     for cap in (0, joiner.spent // 2):
         capped = nesting._Joiner(items, spec, 0, cap, kit, nesting._Patterns(items))
         capped.patterns.add(patterns.layouts.values())
