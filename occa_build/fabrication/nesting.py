@@ -738,7 +738,7 @@ class _Patterns:
 RECOMBINE_ROUNDS = 4  # integer programs per sheet count: each holds one more class the last could not place
 RECOMBINE_HOMES = 12  # emptiest sheets sparrow tries for a part the chosen layouts leave out
 RECOMBINE_PATTERNS = 2000  # fullest layouts the integer program chooses from (Occa: 100 to 200 per colour)
-RECOMBINE_COST = 5000.0  # budget evaluations charged per integer program (Occa: 0.1 to 0.3 s each)
+RECOMBINE_COST = 5000.0  # budget evaluations charged per integer program (Occa: 0.01 to 0.4 s each)
 
 
 def _recombine(items: list[_Item], sheets: list[list[Slot]], patterns: _Patterns, joiner: _Joiner,
