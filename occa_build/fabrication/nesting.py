@@ -716,10 +716,11 @@ def _eliminate(items: list[_Item], sheets: list[list[Slot]], joiner: _Joiner,
 
 
 class _Patterns:
-    """Every sheet layout the stages made, one per multiset of congruence classes (the first made)."""
+    """Every sheet layout the stages made, one per multiset of congruence classes (the first made);
+    a pool that does not ``keep`` them (no compaction will recombine them) stays empty."""
 
-    def __init__(self, items: list[_Item]) -> None:
-        self.items = items
+    def __init__(self, items: list[_Item], keep: bool = True) -> None:
+        self.items, self.keep = items, keep
         self.layouts: dict[tuple[tuple[int, int], ...], list[Slot]] = {}
 
     def key(self, slots: list[Slot]) -> tuple[tuple[int, int], ...]:
@@ -727,7 +728,7 @@ class _Patterns:
         return tuple((c, classes.count(c)) for c in sorted(set(classes)))
 
     def add(self, sheets: Iterable[list[Slot]] | None) -> None:
-        for slots in sheets or ():
+        for slots in (sheets or ()) if self.keep else ():
             if slots:
                 self.layouts.setdefault(self.key(slots), list(slots))
 
@@ -746,7 +747,7 @@ def _recombine(items: list[_Item], sheets: list[list[Slot]], patterns: _Patterns
     """One sheet fewer from the layouts already made: of every layout in ``patterns``, the n - 1
     that hold the most part area (``nest_cover.max_cover``; a part twice held keeps one place),
     with the parts they leave out joined to their emptiest sheets by the ``joiner``, largest part
-    first, at most ELIM_MOVES sheets each. A part that finds no room is held by the next integer
+    first: first-fit on any sheet with room, else sparrow on the RECOMBINE_HOMES emptiest. A part that finds no room is held by the next integer
     program (RECOMBINE_ROUNDS per sheet count). Again with n - 2 after a success; returns the
     sheets, stopping when the joiner's budget runs out."""
     from occa_build.fabrication.nest_cover import max_cover
@@ -838,7 +839,7 @@ def _nest_colour(parts: Sequence[Part], spec: SheetSpec, budget: int, progress: 
 
     spent = 0.0
     best = None
-    patterns = _Patterns(items)
+    patterns = _Patterns(items, keep=compaction > 0)
     candidates = [(o, w) for w in (1.0, 2.0, 4.0) for o in _orders(items)]
     costs: list[float] = []  # evaluations of each skyline pass so far: the next one costs about their mean
 
