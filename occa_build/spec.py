@@ -342,7 +342,8 @@ class Sheet(Section):
         0.0, ge=0, le=3600,
         description="Seconds more for sparrow to empty the emptiest sheets, by laying out other sheets afresh "
         "with their parts (or with a part in a smaller one's place): fewer sheets for more time (0 = off). "
-        "Like time_budget, a deterministic budget; the colours share it by part area.",
+        "Like time_budget, a deterministic budget; it tops each colour up to the same whole budget "
+        "(its time share plus compaction), as the colours are nested side by side.",
     )
 
 

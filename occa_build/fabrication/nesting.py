@@ -955,12 +955,23 @@ def colour_budget(parts: Sequence[Part], spec: SheetSpec, colour: str, max_evalu
     return max(1, int(budget * sum(p.colour == colour for p in parts) / max(1, len(parts))))
 
 
-def compaction_budget(parts: Sequence[Part], spec: SheetSpec, colour: str) -> int:
-    """One colour's share of the compaction budget, in proportion to its part area: sparrow lays out
-    whole sheets, and a colour's sheets go with its area, not its part count."""
-    total = int(spec.compaction * EVALUATIONS_PER_SECOND)
-    areas = {c: sum(p.area() for p in parts if p.colour == c) for c in colours_of(parts)}
-    return int(total * areas.get(colour, 0.0) / max(1e-9, sum(areas.values()))) if total else 0
+def compaction_budget(parts: Sequence[Part], spec: SheetSpec, colour: str, max_evaluations: int | None = None) -> int:
+    """One colour's share of the compaction budget. The colours are nested side by side, so the
+    shares even out their whole budgets (time share plus compaction): each colour is topped up to
+    one level, and a colour whose time share alone passes it gets none. So no colour goes on
+    compacting while another's core idles."""
+    total = spec.compaction * EVALUATIONS_PER_SECOND
+    if not total:
+        return 0
+    own = {c: colour_budget(parts, spec, c, max_evaluations) for c in colours_of(parts)}
+    if colour not in own:
+        return 0
+    low = sorted(own.values())
+    for k in range(1, len(low) + 1):
+        level = (total + sum(low[:k])) / k
+        if k == len(low) or level <= low[k]:
+            break
+    return int(max(0.0, level - own[colour]))
 
 
 def nest_colour(parts: Iterable[Part], spec: SheetSpec, colour: str, progress: Progress | None = None,
@@ -971,7 +982,7 @@ def nest_colour(parts: Iterable[Part], spec: SheetSpec, colour: str, progress: P
     start with ``label`` (default: the colour and a colon)."""
     parts = _checked(parts, spec)
     budget = colour_budget(parts, spec, colour, max_evaluations)
-    compaction = compaction_budget(parts, spec, colour)
+    compaction = compaction_budget(parts, spec, colour, max_evaluations)
     group = [p for p in parts if p.colour == colour]
     sheets, items, bad, ev = _nest_colour(group, spec, budget, progress, f"{colour}: " if label is None else label,
                                           compaction)

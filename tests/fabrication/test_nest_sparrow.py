@@ -150,14 +150,20 @@ def test_parts_nearly_as_wide_as_the_sheet_use_it_edge_to_edge():
     assert nest_sparrow.lay_out([long] * 3, [[0.0]] * 3, strip, gap) is None
 
 
-def test_compaction_is_shared_by_part_area():
-    """Sparrow's work is whole sheets, so a colour's compaction share follows its part area: one
-    large outer bar against three small inner ones (a quarter of the area) gets three quarters."""
+def test_compaction_tops_every_colour_up_to_one_whole_budget():
+    """The colours run side by side, so compaction evens out their whole budgets: three inner bars
+    and one outer take 3/4 and 1/4 of a 4 s time budget, and 8 s of compaction bring both to
+    (4 + 8) / 2 = 6 s; with 1 s, the inner time share (3 s) is already above the level the outer
+    one reaches (1 + 1 = 2 s), so the outer colour takes all of it."""
     parts = [replace(_bar(f"I-{k}", 100), colour="inner") for k in range(3)] + [_bar("O-0", 900)]
-    spec = SheetSpec(compaction=8.0)
-    shares = {c: nesting.compaction_budget(parts, spec, c) for c in ("inner", "outer")}
-    total = 8.0 * nesting.EVALUATIONS_PER_SECOND
-    assert shares["inner"] == pytest.approx(total / 4, abs=1) and shares["outer"] == pytest.approx(3 * total / 4, abs=1)
+    eps = nesting.EVALUATIONS_PER_SECOND
+    for compaction, inner, outer in ((8.0, 3.0, 5.0), (1.0, 0.0, 1.0)):
+        spec = SheetSpec(time_budget=4.0, compaction=compaction)
+        shares = {c: nesting.compaction_budget(parts, spec, c) for c in ("inner", "outer")}
+        assert shares == pytest.approx({"inner": inner * eps, "outer": outer * eps}, abs=1)
+    spec = SheetSpec(time_budget=4.0, compaction=8.0)
+    assert nesting.compaction_budget(parts, spec, "inner", max_evaluations=8 * eps) == pytest.approx(2 * eps, abs=1)
+    assert nesting.compaction_budget(parts, spec, "other") == 0
     assert nesting.compaction_budget(parts, SheetSpec(), "outer") == 0
 
 
