@@ -728,7 +728,9 @@ class _Patterns:
         return tuple((c, classes.count(c)) for c in sorted(set(classes)))
 
     def add(self, sheets: Iterable[list[Slot]] | None) -> None:
-        for slots in (sheets or ()) if self.keep else ():
+        if not self.keep:
+            return
+        for slots in sheets or ():
             if slots:
                 self.layouts.setdefault(self.key(slots), list(slots))
 
@@ -747,9 +749,10 @@ def _recombine(items: list[_Item], sheets: list[list[Slot]], patterns: _Patterns
     """One sheet fewer from the layouts already made: of every layout in ``patterns``, the n - 1
     that hold the most part area (``nest_cover.max_cover``; a part twice held keeps one place),
     with the parts they leave out joined to their emptiest sheets by the ``joiner``, largest part
-    first: first-fit on any sheet with room, else sparrow on the RECOMBINE_HOMES emptiest. A part that finds no room is held by the next integer
-    program (RECOMBINE_ROUNDS per sheet count). Again with n - 2 after a success; returns the
-    sheets, stopping when the joiner's budget runs out."""
+    first: first-fit on any sheet with room, else sparrow on the RECOMBINE_HOMES emptiest. A part
+    that finds no room is held by the next integer program (RECOMBINE_ROUNDS per sheet count).
+    Again with n - 2 after a success; returns the sheets, stopping when the joiner's budget runs
+    out."""
     from occa_build.fabrication.nest_cover import max_cover
 
     spec = joiner.spec
@@ -827,7 +830,8 @@ def _nest_colour(parts: Sequence[Part], spec: SheetSpec, budget: int, progress: 
     layout so far repacked together; a local search over skyline orders with what is left. The
     raster stages (the raster pass, pocket filling, repacking) are not charged for the first pass,
     so a colour spends at most its budget plus that pass. With a ``compaction`` budget, sheets are
-    then emptied by sparrow (``_eliminate``). The cheapest layout wins."""
+    then emptied by sparrow (``_eliminate``) and the layouts made so far recombined
+    (``_recombine``). The cheapest layout wins."""
     u_axis = 1 if spec.height >= spec.width else 0
     items, bad = _prepare(parts, spec, u_axis)
     if not items:
