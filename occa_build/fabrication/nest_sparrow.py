@@ -19,6 +19,7 @@ from occa_build.fabrication.nest_geometry import transform
 
 SEED = 20230
 EVALUATIONS = 50000  # sparrow's candidate placements per layout attempt (about 1 s on Occa's sheets)
+PROBE_EVALUATIONS = 1  # sparrow's first, greedy layout and at most one separation: a cheap guess at the length needed
 TIME_LIMIT = 3600  # s; never reached at EVALUATIONS, so the evaluation budget alone ends a run
 SEPARATION_EPS = 0.02  # mm added to the spacing: sparrow's coordinates are single precision
 
@@ -35,11 +36,12 @@ def strip_orientations(outline: np.ndarray, candidates: Sequence[float], strip: 
     return keep
 
 
-def lay_out(outlines: Sequence[np.ndarray], orientations: Sequence[Sequence[float]], strip: tuple[float, float],
-            gap: float, evaluations: int = EVALUATIONS) -> list[tuple[float, np.ndarray]] | None:
-    """Poses (angle in degrees, then translation) that put every outline inside the strip
-    [0, strip[0]] x [0, strip[1]] at least ``gap`` apart, or None if sparrow finds none.
-    The caller checks the exact geometry."""
+def solve(outlines: Sequence[np.ndarray], orientations: Sequence[Sequence[float]], strip: tuple[float, float],
+          gap: float, evaluations: int = EVALUATIONS) -> tuple[float, list[tuple[float, np.ndarray]] | None]:
+    """The strip length sparrow needs for the outlines over the strip's length (inf if it finds no
+    first placement for some part), and their poses (angle in degrees, then translation) inside the
+    strip [0, strip[0]] x [0, strip[1]], at least ``gap`` apart, when that is at most 1. The caller
+    checks the exact geometry."""
     import spyrrow
 
     items = [spyrrow.Item(str(k), [(float(x), float(y)) for x, y in outline], demand=1,
@@ -51,13 +53,21 @@ def lay_out(outlines: Sequence[np.ndarray], orientations: Sequence[Sequence[floa
                                         seed=SEED, num_workers=1, max_evaluations=evaluations)
     try:
         solution = instance.solve(config)
-    except RuntimeError:  # no first placement found for some part: no layout
-        return None
+    except RuntimeError:  # no first placement found for some part
+        return float("inf"), None
+    needed = (solution.width - 2 * wall) / strip[0]
     if solution.width > strip[0] + 2 * wall:
-        return None
+        return needed, None
     poses: list[tuple[float, np.ndarray] | None] = [None] * len(outlines)
     for placed in solution.placed_items:
         poses[int(placed.id)] = (float(placed.rotation), np.array(placed.translation, float) - wall)
     if any(p is None for p in poses):
-        return None
-    return poses  # type: ignore[return-value]
+        return needed, None
+    return needed, poses  # type: ignore[return-value]
+
+
+def lay_out(outlines: Sequence[np.ndarray], orientations: Sequence[Sequence[float]], strip: tuple[float, float],
+            gap: float, evaluations: int = EVALUATIONS) -> list[tuple[float, np.ndarray]] | None:
+    """Poses (angle in degrees, then translation) that put every outline inside the strip
+    [0, strip[0]] x [0, strip[1]] at least ``gap`` apart, or None if sparrow finds none."""
+    return solve(outlines, orientations, strip, gap, evaluations)[1]

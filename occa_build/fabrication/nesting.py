@@ -517,7 +517,8 @@ def _repack_tail(items: list[_Item], sheets: list[list[Slot]], spec: SheetSpec, 
     return sheets, spent
 
 
-SPARROW_CALL = (10000, 11)  # budget evaluations per sparrow attempt: base and per vertex (Occa: 1.1 s, 21 % succeed)
+SPARROW_CALL = 2200  # budget evaluations per part of a sparrow attempt (its time grows with them; Occa: 0.36 s a part)
+PROBE_CALL = 290  # the same for sparrow's first layout alone (Occa: 0.13 of a full attempt's time)
 SPARROW_GRID = 5.0  # degrees between the angles sparrow may try in 'free' rotation
 ELIM_CANDIDATES = 6  # emptiest sheets that the elimination tries to empty
 ELIM_MOVES = 12  # moves tried for each of their parts before the sheet is given up
@@ -556,22 +557,22 @@ class _Sparrow:
 
     def attempt(self, slots: list[Slot], extra: int) -> tuple[list[int], list[list[float]], float]:
         """The parts of an attempt to add part ``extra`` to a sheet, their strip angles and its cost
-        in budget evaluations (sparrow's time grows with the vertices)."""
+        in budget evaluations (sparrow's time grows with the parts)."""
         turns = {i: (r - self.items[i].delta) % 360.0 for i, r, _ in slots}
         members = [i for i, _, _ in slots] + [extra]
         oris = [self._angles(i, turns.get(i, self.turn)) for i in members]
-        base, per_vertex = SPARROW_CALL
-        return members, oris, float(base + per_vertex * sum(len(self.items[i].part.outline) for i in members))
+        return members, oris, float(SPARROW_CALL * len(members))
 
-    def sheet(self, members: list[int], oris: list[list[float]]) -> list[Slot] | None:
-        """Parts ``members`` at strip angles ``oris`` laid out on one sheet, or None if sparrow finds
-        no room."""
+    def sheet(self, members: list[int], oris: list[list[float]],
+              evaluations: int = nest_sparrow.EVALUATIONS) -> tuple[float, list[Slot] | None]:
+        """The strip length sparrow needs for parts ``members`` at strip angles ``oris`` over the
+        sheet's (inf when some part has no angle), and their slots when they fit the sheet."""
         if not all(oris):
-            return None
-        poses = nest_sparrow.lay_out([self.items[i].part.outline for i in members], oris, self.strip,
-                                     self.spec.gap + SPACING_EPS)
+            return float("inf"), None
+        needed, poses = nest_sparrow.solve([self.items[i].part.outline for i in members], oris, self.strip,
+                                           self.spec.gap + SPACING_EPS, evaluations)
         if poses is None:
-            return None
+            return needed, None
         out = []
         lift = rotation_matrix(self.turn)
         for i, (theta, t) in zip(members, poses):
@@ -581,7 +582,7 @@ class _Sparrow:
             rotation = (turn + it.delta) % 360.0
             off = at + rotation_matrix(turn) @ it.centre - rotation_matrix(rotation) @ self.items[it.cls].centre
             out.append((i, rotation, off))
-        return out if _spaced(self.items, [out], self.spec) else None
+        return needed, (out if _spaced(self.items, [out], self.spec) else None)
 
 
 class _Joiner:
@@ -598,6 +599,7 @@ class _Joiner:
         self.progress = progress
         self.spent = 0.0
         self.failed: set[tuple[frozenset[int], int]] = set()
+        self.probes: dict[tuple[frozenset[int], int], tuple[float, list[Slot] | None]] = {}
 
     def join(self, slots: list[Slot], i: int) -> list[Slot] | None:
         """Sheet ``slots`` laid out afresh with part i, or None."""
@@ -623,17 +625,44 @@ class _Joiner:
         if key in self.failed:
             return None
         members, oris, cost = self.sparrow.attempt(slots, i)
-        if self.spent + cost > self.cap:
-            raise OutOfBudget(self.spent)
-        self.spent += cost
-        laid = self.sparrow.sheet(members, oris)
-        if self.progress:
-            self.progress(self.spent)
+        self._charge(cost)
+        laid = self.sparrow.sheet(members, oris)[1]
         if laid is None:
             self.failed.add(key)
         elif self.patterns is not None:
             self.patterns.add([laid])
         return laid
+
+    def probe(self, slots: list[Slot], i: int) -> tuple[float, list[Slot] | None]:
+        """Sparrow's first layout of sheet ``slots`` with part i, before any search: the length it
+        needs over the sheet's, and the sheet if that fits (see PROBE_CALL)."""
+        key = (frozenset(k for k, _, _ in slots), i)
+        if key not in self.probes:
+            members, oris, _ = self.sparrow.attempt(slots, i)
+            self._charge(float(PROBE_CALL * len(members)))
+            self.probes[key] = self.sparrow.sheet(members, oris, nest_sparrow.PROBE_EVALUATIONS)
+            if self.probes[key][1] is not None and self.patterns is not None:
+                self.patterns.add([self.probes[key][1]])
+        return self.probes[key]
+
+    def settle(self, sheets: list[list[Slot]], i: int) -> tuple[int, list[Slot]] | None:
+        """The first of ``sheets`` whose first sparrow layout with part i fits (``probe``), else the
+        first that a full attempt lays out, tried shortest first layout first, or None."""
+        probes = [self.probe(s, i) for s in sheets]
+        for k, (_, laid) in enumerate(probes):
+            if laid is not None:
+                return k, laid
+        for k in sorted(range(len(sheets)), key=lambda k: (probes[k][0], k)):
+            if (laid := self.relay(sheets[k], i)) is not None:
+                return k, laid
+        return None
+
+    def _charge(self, cost: float) -> None:
+        if self.spent + cost > self.cap:
+            raise OutOfBudget(self.spent)
+        self.spent += cost
+        if self.progress:
+            self.progress(self.spent)
 
 
 def _eliminate(items: list[_Item], sheets: list[list[Slot]], joiner: _Joiner,
@@ -749,7 +778,8 @@ def _recombine(items: list[_Item], sheets: list[list[Slot]], patterns: _Patterns
     """One sheet fewer from the layouts already made: of every layout in ``patterns``, the n - 1
     that hold the most part area (``nest_cover.max_cover``; a part twice held keeps one place),
     with the parts they leave out joined to their emptiest sheets by the ``joiner``, largest part
-    first: first-fit on any sheet with room, else sparrow on the RECOMBINE_HOMES emptiest. A part
+    first: first-fit on any sheet with room, else sparrow on the RECOMBINE_HOMES emptiest, where
+    its first layout fits or, failing that, shortest first layout first (``_Joiner.settle``). A part
     that finds no room is held by the next integer program (RECOMBINE_ROUNDS per sheet count).
     Again with n - 2 after a success; returns the sheets, stopping when the joiner's budget runs
     out."""
@@ -792,8 +822,9 @@ def _recombine(items: list[_Item], sheets: list[list[Slot]], patterns: _Patterns
         for i in sorted((i for v in free.values() for i in v), key=lambda i: (-round(items[i].area, 1), items[i].part.id)):
             homes = sorted((k for k in range(len(out)) if fill(out[k]) + items[i].area <= usable),
                            key=lambda k: (round(fill(out[k]), 1), k))
-            home = next(((k, laid) for k in homes if (laid := joiner.fit(out[k], i)) is not None), None) or \
-                next(((k, laid) for k in homes[:RECOMBINE_HOMES] if (laid := joiner.relay(out[k], i)) is not None), None)
+            home = next(((k, laid) for k in homes if (laid := joiner.fit(out[k], i)) is not None), None)
+            if home is None and (found := joiner.settle([out[k] for k in homes[:RECOMBINE_HOMES]], i)):
+                home = (homes[found[0]], found[1])
             if home is None:
                 return None, items[i].cls
             out[home[0]] = home[1]

@@ -79,9 +79,9 @@ def test_a_part_that_fits_a_sheet_as_it_is_needs_no_sparrow(monkeypatch):
     items, _ = nesting._prepare(parts, spec, 1)
     alone = _alone(items, spec, 1)
     kit = nesting._RasterKit.make(items, spec, 1)
-    monkeypatch.setattr(nest_sparrow, "lay_out", no_sparrow)
+    monkeypatch.setattr(nest_sparrow, "solve", no_sparrow)
     merged, spent = _elim(items, alone, spec, 1, 10 ** 9, kit=kit)
-    assert len(merged) == 1 and 0 < spent < nesting.SPARROW_CALL[0]
+    assert len(merged) == 1 and 0 < spent < 2 * nesting.SPARROW_CALL  # an attempt holds two parts at least
     check_layout(parts, NestResult(tuple(nesting.sheet_layouts(merged, items, "outer", spec)), (), 0), spec)
     with pytest.raises(AssertionError, match="sparrow"):
         _elim(items, alone, spec, 1, 10 ** 9)
@@ -130,6 +130,47 @@ def test_a_part_with_no_room_anywhere_takes_a_smaller_parts_place(monkeypatch):
     check_layout(parts, result, spec)
     together = sorted(sorted(items[i].part.id[0] for i, _, _ in s) for s in merged)
     assert together == [["J", "J", "X"], ["J", "K"]]
+
+
+def _bar_of(pid: str, length: float, width: float) -> Part:
+    return replace(_bar(pid, length), outline=np.array([[0.0, 0.0], [length, 0.0], [length, width], [0.0, width]]))
+
+
+def test_a_left_out_part_goes_where_sparrows_first_layout_fits(monkeypatch):
+    """A part the recombination left out is offered to its homes by sparrow's first layout of each
+    before any full attempt. On a 1000 x 200 mm usable sheet, the emptiest home holds a 560 x 95 mm
+    bar: a 480 x 190 mm bar fits neither beside it (95 + 10 + 190 > 200) nor after it (560 + 10 +
+    480 > 1000). The fuller home holds three 100 x 190 mm bars, which leave it 190 mm more than the
+    480 needs. The part goes there, for two first layouts and no full attempt."""
+    parts = [_bar_of("A-560", 560, 95), *(_bar(f"B-{k}", 100) for k in range(3)), _bar("X-480", 480)]
+    spec = SheetSpec(width=1020, height=220, margin=10, spacing=10, rotation="locked")
+    items, bad = nesting._prepare(parts, spec, 0)
+    assert not bad
+    index = {it.part.id: k for k, it in enumerate(items)}
+    homes = [nesting._pack(items, [index[g] for g in group], spec, 0, 1.0)[0] for group in
+             (["A-560"], ["B-0", "B-1", "B-2"])]
+    assert all(len(h) == 1 for h in homes)
+    homes = [h[0] for h in homes]
+    fill = [sum(items[i].area for i, _, _ in h) for h in homes]
+    assert fill[0] < fill[1]  # the emptiest first, as the recombination orders them
+
+    full = []
+    solve = nest_sparrow.solve
+
+    def counted(*args, **kwargs):
+        evaluations = args[4] if len(args) > 4 else kwargs.get("evaluations", nest_sparrow.EVALUATIONS)
+        full.extend([evaluations] if evaluations != nest_sparrow.PROBE_EVALUATIONS else [])
+        return solve(*args, **kwargs)
+
+    monkeypatch.setattr(nest_sparrow, "solve", counted)
+    joiner = nesting._Joiner(items, spec, 0, 10 ** 9, None)
+    home, laid = joiner.settle(homes, index["X-480"])
+    assert home == 1 and not full
+    assert joiner.spent == nesting.PROBE_CALL * (2 + 4)
+    assert joiner.probes[(frozenset([index["A-560"]]), index["X-480"])][0] > 1.0  # A's first layout is too long
+    result = NestResult(tuple(nesting.sheet_layouts([homes[0], laid], items, "outer", spec)), (), 0)
+    check_layout(parts, result, spec)
+    assert joiner.settle([homes[0]], index["X-480"]) is None and full == [nest_sparrow.EVALUATIONS]
 
 
 def test_parts_nearly_as_wide_as_the_sheet_use_it_edge_to_edge():
