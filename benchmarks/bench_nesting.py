@@ -3,7 +3,7 @@
 Usage:
     python benchmarks/bench_nesting.py [--project projects/occa.toml] [--set occa|arcs|both]
                                        [--parts FILE.json|FILE.npz]
-                                       [--budget 30] [--compaction 70] [--peer-seconds 30 | --peer-evaluations N]
+                                       [--budget 30] [--compaction 50] [--peer-seconds 30 | --peer-evaluations N]
                                        [--no-peers]
 
 A parts file holds a list of parts. JSON: ``[{"id", "colour", "outline": [[x, y], ...],
@@ -241,7 +241,7 @@ def bench(name: str, parts: list[Part], gap: float, rotation: str, step: float, 
     print(f"\n## {name}: {len(parts)} parts, spacing {gap:g} mm, rotation {rotation}"
           f"{'' if rotation != 'steps' else f' {step:g} deg'}, sheets {W:g} x {H:g} mm; "
           f"part area = {total / (W * H):.2f} sheets")
-    rows = [("ours (raster + skyline, true shape)", run_ours(parts, gap, rotation, step, budget))]
+    rows = [("ours (raster + skyline), 2 jobs", run_ours(parts, gap, rotation, step, budget, jobs=2))]
     if compaction:
         rows.append((f"ours + {compaction:g} s sparrow compaction, 2 jobs",
                      run_ours(parts, gap, rotation, step, budget, compaction, jobs=2)))
@@ -277,9 +277,9 @@ def main() -> None:
                     help="project whose real parts are nested (default projects/occa.toml; 'none' to skip)")
     ap.add_argument("--parts", type=Path, help="JSON or NPZ file of parts to nest instead of the synthetic sets")
     ap.add_argument("--budget", type=float, default=30.0, help="our time budget, s (deterministic evaluation budget)")
-    ap.add_argument("--compaction", type=float, default=70.0,
+    ap.add_argument("--compaction", type=float, default=50.0,
                     help="our sparrow compaction budget for the second row, s (0: no second row; the "
-                         "default keeps the row, both colours side by side, under the goal's 60 s on 2 cores)")
+                         "default is the least at which Occa's real parts take 61 sheets: 45 s gives 62)")
     peer = ap.add_mutually_exclusive_group()
     peer.add_argument("--peer-seconds", type=float, default=30.0, help="spyrrow time budget, s (half per colour)")
     peer.add_argument("--peer-evaluations", type=float, default=None,
