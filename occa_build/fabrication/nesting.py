@@ -606,7 +606,7 @@ class _Joiner:
         key = (frozenset(k for k, _, _ in slots), i)
         if key in self.failed:
             return None
-        return self.fit(slots, i) or self.relay(slots, i)
+        return self.probed(slots, i) or self.fit(slots, i) or self.relay(slots, i)
 
     def fit(self, slots: list[Slot], i: int) -> list[Slot] | None:
         """Sheet ``slots`` with part i in its free space as it is laid out (raster first-fit), or None."""
@@ -645,17 +645,23 @@ class _Joiner:
                 self.patterns.add([self.probes[key][1]])
         return self.probes[key]
 
-    def settle(self, sheets: list[list[Slot]], i: int) -> tuple[int, list[Slot]] | None:
-        """The first of ``sheets`` whose first sparrow layout with part i fits (``probe``), else the
-        first that a full attempt lays out, tried shortest first layout first, or None."""
+    def rank(self, sheets: list[list[Slot]], i: int) -> list[int]:
+        """Indices of ``sheets`` in the order to try part i on them: those whose first sparrow
+        layout with it fits (``probe``) first, then shortest first layout first."""
         probes = [self.probe(s, i) for s in sheets]
-        for k, (_, laid) in enumerate(probes):
-            if laid is not None:
-                return k, laid
-        for k in sorted(range(len(sheets)), key=lambda k: (probes[k][0], k)):
-            if (laid := self.relay(sheets[k], i)) is not None:
+        return sorted(range(len(sheets)), key=lambda k: (0, 0.0, k) if probes[k][1] is not None else (1, probes[k][0], k))
+
+    def settle(self, sheets: list[list[Slot]], i: int) -> tuple[int, list[Slot]] | None:
+        """The first of ``sheets`` in ``rank`` order that a probe or a full attempt lays out with
+        part i, or None."""
+        for k in self.rank(sheets, i):
+            if (laid := self.probed(sheets[k], i) or self.relay(sheets[k], i)) is not None:
                 return k, laid
         return None
+
+    def probed(self, slots: list[Slot], i: int) -> list[Slot] | None:
+        """Sheet ``slots`` with part i as its probe laid it out, if one did."""
+        return self.probes.get((frozenset(k for k, _, _ in slots), i), (0.0, None))[1]
 
     def _charge(self, cost: float) -> None:
         if self.spent + cost > self.cap:
@@ -672,7 +678,8 @@ def _eliminate(items: list[_Item], sheets: list[list[Slot]], joiner: _Joiner,
     the first of its ELIM_MOVES likeliest moves that the ``joiner`` can lay out: joining another
     sheet, or a swap, taking the place of a smaller part of another sheet, which in turn joins one
     of the ELIM_SWAP_TARGETS emptiest sheets left. Moves are tried emptiest outcome first (a swap
-    counts its fuller sheet). A sheet whose parts all find a place is dropped; otherwise nothing it
+    counts its fuller sheet); once one fails, the rest in ``_Joiner.rank`` order, by sparrow's first
+    layouts. A sheet whose parts all find a place is dropped; otherwise nothing it
     tried is kept. Returns the sheets; stops when the joiner's budget runs out."""
     spec = joiner.spec
     usable = (spec.width - 2 * spec.margin) * (spec.height - 2 * spec.margin)
@@ -709,9 +716,16 @@ def _eliminate(items: list[_Item], sheets: list[list[Slot]], joiner: _Joiner,
         trial: dict[int, list[Slot]] = {}
         for i in sorted((i for i, _, _ in sheets[e]), key=lambda i: (-round(items[i].area, 1), items[i].part.id)):
             now = {j: trial.get(j, s) for j, s in enumerate(sheets) if j != e}
-            for j, q in moves(i, now):
+            queue, ranked = moves(i, now), False
+            while queue:
+                j, q = queue.pop(0)
                 laid = join(now[j] if q is None else [s for s in now[j] if s[0] != q], i)
                 if laid is None:
+                    if not ranked and queue:
+                        ranked = True
+                        order = joiner.rank([now[j] if q is None else [s for s in now[j] if s[0] != q]
+                                             for j, q in queue], i)
+                        queue = [queue[k] for k in order]
                     continue
                 if q is None:
                     trial[j] = laid

@@ -166,6 +166,7 @@ def test_a_left_out_part_goes_where_sparrows_first_layout_fits(monkeypatch):
     joiner = nesting._Joiner(items, spec, 0, 10 ** 9, None)
     home, laid = joiner.settle(homes, index["X-480"])
     assert home == 1 and not full
+    assert joiner.rank(homes, index["X-480"]) == [1, 0]  # the elimination's order after a failed move
     assert joiner.spent == nesting.PROBE_CALL * (2 + 4)
     assert joiner.probes[(frozenset([index["A-560"]]), index["X-480"])][0] > 1.0  # A's first layout is too long
     result = NestResult(tuple(nesting.sheet_layouts([homes[0], laid], items, "outer", spec)), (), 0)
