@@ -3,7 +3,7 @@
 Usage:
     python benchmarks/bench_nesting.py [--project projects/occa.toml] [--set occa|arcs|both]
                                        [--parts FILE.json|FILE.npz]
-                                       [--budget 30] [--compaction 50] [--peer-seconds 30 | --peer-evaluations N]
+                                       [--budget 20] [--compaction 50] [--peer-seconds 30 | --peer-evaluations N]
                                        [--no-peers]
 
 A parts file holds a list of parts. JSON: ``[{"id", "colour", "outline": [[x, y], ...],
@@ -276,7 +276,7 @@ def main() -> None:
     ap.add_argument("--project", type=Path, default=ROOT / "projects" / "occa.toml",
                     help="project whose real parts are nested (default projects/occa.toml; 'none' to skip)")
     ap.add_argument("--parts", type=Path, help="JSON or NPZ file of parts to nest instead of the synthetic sets")
-    ap.add_argument("--budget", type=float, default=30.0, help="our time budget, s (deterministic evaluation budget)")
+    ap.add_argument("--budget", type=float, default=20.0, help="our time budget, s (deterministic evaluation budget)")
     ap.add_argument("--compaction", type=float, default=50.0,
                     help="our sparrow compaction budget for the second row, s (0: no second row; the "
                          "default is the least at which Occa's real parts take 61 sheets: 45 s gives 62)")
