@@ -649,7 +649,8 @@ class _Joiner:
         """Indices of ``sheets`` in the order to try part i on them: those whose first sparrow
         layout with it fits (``probe``) first, then shortest first layout first."""
         probes = [self.probe(s, i) for s in sheets]
-        return sorted(range(len(sheets)), key=lambda k: (0, 0.0, k) if probes[k][1] is not None else (1, probes[k][0], k))
+        return sorted(range(len(sheets)),
+                      key=lambda k: (0, 0.0, k) if probes[k][1] is not None else (1, probes[k][0], k))
 
     def settle(self, sheets: list[list[Slot]], i: int) -> tuple[int, list[Slot]] | None:
         """The first of ``sheets`` in ``rank`` order that a probe or a full attempt lays out with
@@ -716,15 +717,17 @@ def _eliminate(items: list[_Item], sheets: list[list[Slot]], joiner: _Joiner,
         trial: dict[int, list[Slot]] = {}
         for i in sorted((i for i, _, _ in sheets[e]), key=lambda i: (-round(items[i].area, 1), items[i].part.id)):
             now = {j: trial.get(j, s) for j, s in enumerate(sheets) if j != e}
+            def base(j: int, q: int | None) -> list[Slot]:
+                return now[j] if q is None else [s for s in now[j] if s[0] != q]
+
             queue, ranked = moves(i, now), False
             while queue:
                 j, q = queue.pop(0)
-                laid = join(now[j] if q is None else [s for s in now[j] if s[0] != q], i)
+                laid = join(base(j, q), i)
                 if laid is None:
                     if not ranked and queue:
                         ranked = True
-                        order = joiner.rank([now[j] if q is None else [s for s in now[j] if s[0] != q]
-                                             for j, q in queue], i)
+                        order = joiner.rank([base(*m) for m in queue], i)
                         queue = [queue[k] for k in order]
                     continue
                 if q is None:
