@@ -3,8 +3,11 @@
 Usage:
     python benchmarks/bench_nesting.py [--project projects/occa.toml] [--set occa|arcs|both]
                                        [--parts FILE.json|FILE.npz]
-                                       [--budget 20] [--compaction 50] [--peer-seconds 30 | --peer-evaluations N]
+                                       [--budget 20] [--compaction 15 50 ...] [--peer-seconds 60 | --peer-evaluations N]
                                        [--no-peers]
+
+Each set's table ends with the issue's goal checked for each of our rows: fewer sheets than every
+multi-sheet peer, utilisation within 10 % of spyrrow's strip density, under 60 s on 2 cores.
 
 A parts file holds a list of parts. JSON: ``[{"id", "colour", "outline": [[x, y], ...],
 "holes": [[x, y], ...], "hole_diameter": [...], "engraving": [[[x, y], ...], ...]}, ...]``
@@ -20,6 +23,7 @@ import json
 import sys
 import time
 from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 
@@ -234,17 +238,46 @@ def run_spyrrow(parts: list[Part], gap: float, rotation: str, step: float, secon
                 bound=int(sum(np.ceil(v / (H - 2 * MARGIN)) for v in lengths.values())))
 
 
+GOAL_SECONDS = 60.0  # the issue's goal: under a minute on 2 cores
+GOAL_GAP = 0.10  # utilisation at most this far below spyrrow's strip density
+
+
+def goal(label: str, ours: dict, peers: dict[str, dict | None]) -> str:
+    """One of our rows against the goal: fewer sheets than every multi-sheet peer, utilisation within
+    GOAL_GAP of spyrrow's strip density (the strict, mixed comparison: our whole sheets against its
+    used strip), in under GOAL_SECONDS."""
+    counted = {k: r["sheets"] for k, r in peers.items() if r is not None and r["sheets"] is not None}
+    fewer = bool(counted) and all(ours["sheets"] < n for n in counted.values())
+    rivals = ", ".join(f"{k} {n}" for k, n in counted.items())
+    says = [f"{ours['sheets']} sheets, " + (f"{'' if fewer else 'NOT '}fewer than {rivals}" if counted
+                                            else "no multi-sheet peer ran")]
+    strip = peers.get("spyrrow")
+    near = False
+    if strip is not None:
+        below = 1.0 - ours["util"] / strip["equiv"]
+        near = below <= GOAL_GAP
+        says.append(f"utilisation {100 * ours['util']:.1f} % is {100 * abs(below):.1f} % "
+                    f"{'below' if below >= 0 else 'above'} spyrrow's {100 * strip['equiv']:.1f} % strip density "
+                    f"({'' if near else 'NOT '}within {100 * GOAL_GAP:g} %)")
+    else:
+        says.append("spyrrow did not run")
+    fast = ours["seconds"] < GOAL_SECONDS
+    says.append(f"{ours['seconds']:.1f} s ({'' if fast else 'NOT '}under {GOAL_SECONDS:g} s)")
+    return f"goal, {label}: {'MET' if fewer and near and fast else 'not met'}: " + "; ".join(says)
+
+
 def bench(name: str, parts: list[Part], gap: float, rotation: str, step: float, budget: float,
-          peer_seconds: float, peers: bool, compaction: float = 0.0, peer_evaluations: int | None = None) -> None:
-    """Run every method on one part set and print a table."""
+          peer_seconds: float, peers: bool, compaction: Sequence[float] = (), peer_evaluations: int | None = None) -> None:
+    """Run every method on one part set and print a table, then each of our rows against the goal."""
     total = sum(map(area, parts))
     print(f"\n## {name}: {len(parts)} parts, spacing {gap:g} mm, rotation {rotation}"
           f"{'' if rotation != 'steps' else f' {step:g} deg'}, sheets {W:g} x {H:g} mm; "
           f"part area = {total / (W * H):.2f} sheets")
     rows = [("ours (raster + skyline), 2 jobs", run_ours(parts, gap, rotation, step, budget, jobs=2))]
-    if compaction:
-        rows.append((f"ours + {compaction:g} s sparrow compaction, 2 jobs",
-                     run_ours(parts, gap, rotation, step, budget, compaction, jobs=2)))
+    for c in (c for c in compaction if c > 0):
+        rows.append((f"ours + {c:g} s sparrow compaction, 2 jobs",
+                     run_ours(parts, gap, rotation, step, budget, c, jobs=2)))
+    ours = len(rows)
     if peers:
         rows.append(("rectpack MaxRectsBssf (boxes)", run_rectpack(parts, gap)))
         n_rot = 4 if rotation != "free" else 8
@@ -264,6 +297,10 @@ def bench(name: str, parts: list[Part], gap: float, rotation: str, step: float, 
     print("utilisation = part area / (sheets x 1000 x 1600); strip density = part area / usable strip area "
           "(ours: full sheets + used depth of each colour's last sheet); spyrrow 'sheets' = ceil(strip length / "
           "1580) per colour, a lower bound for cutting its strip into sheets")
+    named = {"rectpack": rows[ours][1], "libnest2d": rows[ours + 1][1], "spyrrow": rows[ours + 2][1]} \
+        if len(rows) > ours else {}
+    for label, r in rows[:ours]:
+        print(goal(label.split(",")[0], r, named))
 
 
 def main() -> None:
@@ -277,11 +314,13 @@ def main() -> None:
                     help="project whose real parts are nested (default projects/occa.toml; 'none' to skip)")
     ap.add_argument("--parts", type=Path, help="JSON or NPZ file of parts to nest instead of the synthetic sets")
     ap.add_argument("--budget", type=float, default=20.0, help="our time budget, s (deterministic evaluation budget)")
-    ap.add_argument("--compaction", type=float, default=50.0,
-                    help="our sparrow compaction budget for the second row, s (0: no second row; the "
-                         "default is the least at which Occa's real parts take 61 sheets: 45 s gives 62)")
+    ap.add_argument("--compaction", type=float, nargs="*", default=[15.0, 50.0],
+                    help="our sparrow compaction budgets, s, one row each after the plain row (default: 15 s, "
+                         "the row that stays under the goal's minute on a slow machine, and 50 s, the fewest "
+                         "sheets for the time)")
     peer = ap.add_mutually_exclusive_group()
-    peer.add_argument("--peer-seconds", type=float, default=30.0, help="spyrrow time budget, s (half per colour)")
+    peer.add_argument("--peer-seconds", type=float, default=GOAL_SECONDS,
+                      help="spyrrow time budget, s (half per colour; default the goal's minute)")
     peer.add_argument("--peer-evaluations", type=float, default=None,
                       help="spyrrow budget of evaluations per colour instead of time: its strip is then the "
                            "same on every machine (the README gives its density at several budgets)")
