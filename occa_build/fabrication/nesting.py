@@ -603,7 +603,7 @@ class _Joiner:
 
     def join(self, slots: list[Slot], i: int) -> list[Slot] | None:
         """Sheet ``slots`` laid out afresh with part i, or None."""
-        key = (frozenset(k for k, _, _ in slots), i)
+        key = self._key(slots, i)
         if key in self.failed:
             return None
         return self.probed(slots, i) or self.fit(slots, i) or self.relay(slots, i)
@@ -621,7 +621,7 @@ class _Joiner:
 
     def relay(self, slots: list[Slot], i: int) -> list[Slot] | None:
         """Sheet ``slots`` laid out afresh by sparrow with part i, or None."""
-        key = (frozenset(k for k, _, _ in slots), i)
+        key = self._key(slots, i)
         if key in self.failed:
             return None
         members, oris, cost = self.sparrow.attempt(slots, i)
@@ -636,7 +636,7 @@ class _Joiner:
     def probe(self, slots: list[Slot], i: int) -> tuple[float, list[Slot] | None]:
         """Sparrow's first layout of sheet ``slots`` with part i, before any search: the length it
         needs over the sheet's, and the sheet if that fits (see PROBE_CALL)."""
-        key = (frozenset(k for k, _, _ in slots), i)
+        key = self._key(slots, i)
         if key not in self.probes:
             members, oris, _ = self.sparrow.attempt(slots, i)
             self._charge(float(PROBE_CALL * len(members)))
@@ -662,7 +662,12 @@ class _Joiner:
 
     def probed(self, slots: list[Slot], i: int) -> list[Slot] | None:
         """Sheet ``slots`` with part i as its probe laid it out, if one did."""
-        return self.probes.get((frozenset(k for k, _, _ in slots), i), (0.0, None))[1]
+        return self.probes.get(self._key(slots, i), (0.0, None))[1]
+
+    @staticmethod
+    def _key(slots: list[Slot], i: int) -> tuple[frozenset[int], int]:
+        """What identifies an attempt: the sheet's parts and the part to add."""
+        return frozenset(k for k, _, _ in slots), i
 
     def _charge(self, cost: float) -> None:
         if self.spent + cost > self.cap:
