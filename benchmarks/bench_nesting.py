@@ -278,13 +278,16 @@ def bench(name: str, parts: list[Part], gap: float, rotation: str, step: float, 
         rows.append((f"ours + {c:g} s sparrow compaction, 2 jobs",
                      run_ours(parts, gap, rotation, step, budget, c, jobs=2)))
     ours = len(rows)
+    named: dict[str, dict | None] = {}
     if peers:
-        rows.append(("rectpack MaxRectsBssf (boxes)", run_rectpack(parts, gap)))
         n_rot = 4 if rotation != "free" else 8
-        rows.append((f"python-libnest2d NFP ({n_rot} rot.)", run_libnest2d(parts, gap, n_rot)))
         label = f"{peer_seconds:g} s" if peer_evaluations is None else f"{peer_evaluations:.3g} ev./colour"
-        rows.append((f"spyrrow strip, {label}",
-                     run_spyrrow(parts, gap, rotation, step, peer_seconds, peer_evaluations)))
+        named["rectpack"] = run_rectpack(parts, gap)
+        named["libnest2d"] = run_libnest2d(parts, gap, n_rot)
+        named["spyrrow"] = run_spyrrow(parts, gap, rotation, step, peer_seconds, peer_evaluations)
+        rows += [("rectpack MaxRectsBssf (boxes)", named["rectpack"]),
+                 (f"python-libnest2d NFP ({n_rot} rot.)", named["libnest2d"]),
+                 (f"spyrrow strip, {label}", named["spyrrow"])]
     print(f"| {'method':40s} | sheets | {'per colour':30s} | utilisation | strip density | seconds |")
     print(f"|{'-' * 42}|--------|{'-' * 32}|-------------|---------------|---------|")
     for label, r in rows:
@@ -297,8 +300,6 @@ def bench(name: str, parts: list[Part], gap: float, rotation: str, step: float, 
     print("utilisation = part area / (sheets x 1000 x 1600); strip density = part area / usable strip area "
           "(ours: full sheets + used depth of each colour's last sheet); spyrrow 'sheets' = ceil(strip length / "
           "1580) per colour, a lower bound for cutting its strip into sheets")
-    named = {"rectpack": rows[ours][1], "libnest2d": rows[ours + 1][1], "spyrrow": rows[ours + 2][1]} \
-        if len(rows) > ours else {}
     for label, r in rows[:ours]:
         print(goal(label.split(",")[0], r, named))
 
