@@ -878,9 +878,10 @@ def _nest_colour(parts: Sequence[Part], spec: SheetSpec, budget: int, progress: 
                  label: str, compaction: int = 0) -> tuple[list[list[Slot]], list[_Item], list[Unplaced], int]:
     """Best packing of one colour within an evaluation budget, in stages that each run only if the
     rest of the budget affords them: a skyline pass (which always runs); a raster first-fit pass,
-    given up once it will not beat it; skyline passes in more orders, leaving room for the next
-    stage; the best pass again with its sheets' pockets filled; the emptiest sheets of the best
-    layout so far repacked together; a local search over skyline orders with what is left. The
+    given up once it will not beat it; skyline passes at more gap weights and in more orders (each
+    order at every weight before the next order), leaving room for the next stage; the best pass
+    again with its sheets' pockets filled; the emptiest sheets of the best layout so far repacked
+    together; a local search over skyline orders with what is left. The
     raster stages (the raster pass, pocket filling, repacking) are not charged for the first pass,
     so a colour spends at most its budget plus that pass. With a ``compaction`` budget, sheets are
     then emptied by sparrow (``_eliminate``) and the layouts made so far recombined
@@ -897,7 +898,7 @@ def _nest_colour(parts: Sequence[Part], spec: SheetSpec, budget: int, progress: 
     spent = 0.0
     best = None
     patterns = _Patterns(items, keep=compaction > 0)
-    candidates = [(o, w) for w in (1.0, 2.0, 4.0) for o in _orders(items)]
+    candidates = [(o, w) for o in _orders(items) for w in (1.0, 2.0, 4.0)]
     costs: list[float] = []  # evaluations of each skyline pass so far: the next one costs about their mean
 
     def skyline(order: Sequence[int], weight: float) -> tuple[int, float]:
