@@ -25,6 +25,7 @@ import time
 from pathlib import Path
 from typing import Sequence
 
+import occa_build  # noqa: F401  (first: pins the arithmetic before numpy loads, as the build does)
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -12,6 +12,7 @@ from __future__ import annotations
 import sys
 import time
 
+import occa_build  # noqa: F401  (first: pins the arithmetic before numpy loads, as the build does)
 import numpy as np
 from scipy.optimize import brentq
 

@@ -20,6 +20,7 @@ import time
 import tracemalloc
 from pathlib import Path
 
+import occa_build  # noqa: F401  (first: pins the arithmetic before numpy loads, as the build does)
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -7,6 +7,8 @@ from pathlib import Path
 
 import pytest
 
+import occa_build  # noqa: F401  (first: pins the arithmetic before numpy loads, as the command line does)
+
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 

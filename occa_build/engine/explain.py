@@ -52,6 +52,8 @@ def _reasons(old: dict[str, Any] | None, new: dict[str, Any], changed_up: list[s
         reasons.append(f"key schema {old.get('schema')} -> {new['schema']}")
     if old.get("version") != new["version"]:
         reasons.append(f"code version {old.get('version')} -> {new['version']}")
+    if old.get("numerics") != new["numerics"]:
+        reasons.append(f"arithmetic {old.get('numerics', '(unrecorded)')} -> {new['numerics']}")
     reasons += diff_params(old.get("params", {}), new["params"])
     for rel, d in sorted(new.get("files", {}).items()):
         if old.get("files", {}).get(rel) != d:

@@ -137,6 +137,7 @@ def lib_version(dist: str) -> str:
 
 def manifest(task: Task, spec: Any, upstream: dict[str, str], files: dict[str, bytes] | None = None) -> dict[str, Any]:
     """Every ingredient of a task's key, as canonical data (stored with the entry, for explain)."""
+    from occa_build import numerics
     from occa_build.engine.canonical import digest
 
     man = {
@@ -146,6 +147,7 @@ def manifest(task: Task, spec: Any, upstream: dict[str, str], files: dict[str, b
         "params": {p: jsonable(_get_or_none(spec, p)) for p in sorted(task.reads)},
         "inputs": {d: upstream[d] for d in sorted(task.deps)},
         "env": {lib: lib_version(lib) for lib in sorted(task.libs)},
+        "numerics": numerics.signature(),
     }
     if task.files:
         man["files"] = {rel: digest(data) for rel, data in sorted((files or {}).items())}

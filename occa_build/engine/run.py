@@ -7,6 +7,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
+from occa_build import numerics
 from occa_build.engine import progress
 from occa_build.engine.artifact import Artifact, dumps, loads
 from occa_build.engine.executors import Executor, SerialExecutor
@@ -70,6 +71,8 @@ def execute(
         inputs = {name: loads(store.get_blob(d)) for name, d in sorted(upstream.items())}
         t0 = time.perf_counter()
         try:
+            if "numerics" in man:
+                numerics.check(man["numerics"])
             extra = {"files": files or {}} if task.files else {}
             with progress.running(key):
                 artifact = task.fn(SpecView(spec, task.reads), **inputs, **extra)
