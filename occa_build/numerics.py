@@ -12,6 +12,7 @@ task runs only in a process whose arithmetic its key names (``check``).
 
 from __future__ import annotations
 
+import functools
 import os
 import platform
 import sys
@@ -29,6 +30,7 @@ def _x86_64() -> bool:
     return platform.machine().lower() in ("x86_64", "amd64")
 
 
+@functools.cache
 def _features() -> str:
     try:
         major, minor = (int(v) for v in metadata.version("numpy").split(".")[:2])

@@ -5,6 +5,7 @@ example under environments that stand for two different machines."""
 from __future__ import annotations
 
 import json
+import os
 import platform
 import subprocess
 import sys
@@ -51,8 +52,6 @@ def numerics_env() -> dict[str, str]:
 
 
 def probe(first: str, env: dict[str, str] | None = None) -> dict:
-    import os
-
     if not Path("/proc/self/maps").exists():
         pytest.skip("needs /proc to find the loaded OpenBLAS")
     res = subprocess.run([sys.executable, "-c", PROBE.format(first=first)], capture_output=True, text=True,
@@ -81,8 +80,6 @@ def test_opt_out_keeps_the_cpu_kernels_and_a_late_process_passes_that_on():
     assert got["signature"].startswith("native-")
     child = "import subprocess, sys; print(subprocess.run([sys.executable, '-c', 'import occa_build; " \
             "from occa_build import numerics; print(numerics.signature())'], capture_output=True, text=True).stdout)"
-    import os
-
     clean = {k: v for k, v in os.environ.items() if k not in (*numerics_env(), "OCCA_BUILD_NUMERICS")}
     res = subprocess.run([sys.executable, "-c", f"import numpy, occa_build; {child}"], capture_output=True, text=True,
                          env=clean, timeout=120)
