@@ -594,7 +594,7 @@ def bom(p: Any, fabrication: Artifact, nesting: Artifact, assembly: Artifact) ->
 
 # cost: rough seconds of work on the Occa project, only to start the longest chains first
 TASKS: tuple[Task, ...] = (
-    Task("capture", capture, version=1,
+    Task("capture", capture, version=2,
          reads=("topology.rings_from", "capture", "limits.max_image_pixels"),
          files=("topology.rings_from", "capture.calibration"), libs=("numpy", "opencv-contrib-python-headless"),
          doc="boundary rings measured from photos (topology.rings_from)"),
@@ -649,8 +649,9 @@ TASKS: tuple[Task, ...] = (
 
 
 # what the tasks import, heaviest first (trimesh 0.6 s, scipy.spatial 0.4 s, weasyprint 0.4 s, ...)
-PRELOAD = ("trimesh", "scipy.spatial", "weasyprint", "ezdxf", "scipy.sparse", "networkx", "pypdf", "cv2", "shapely",
-           "jinja2", "occa_build.assembly.guide", "occa_build.fabrication.nesting", "occa_build.fabrication.cutfiles")
+PRELOAD = ("trimesh", "scipy.spatial", "weasyprint", "ezdxf", "scipy.sparse", "networkx", "pypdf", "occa_build.opencv",
+           "shapely", "jinja2", "occa_build.assembly.guide", "occa_build.fabrication.nesting",
+           "occa_build.fabrication.cutfiles")
 
 
 def graph() -> Graph:

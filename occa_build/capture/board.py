@@ -13,9 +13,9 @@ import struct
 import zlib
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 
+from occa_build.opencv import cv2
 from .errors import CaptureError
 
 MM_PER_INCH = 25.4

@@ -5,9 +5,9 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 
-import cv2
 import numpy as np
 
+from occa_build.opencv import cv2
 from .board import BOARD_TO_CV_R, BoardSpec, board_to_cv_t, dictionary, make_board
 from .errors import CaptureError
 

@@ -20,12 +20,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 from scipy.optimize import brentq, minimize_scalar
 from scipy.spatial import cKDTree
 
+from occa_build.opencv import cv2
 from . import ellipse, profiles
 from .calibrate import Calibration, Pose
 from .metric import plane_basis

@@ -5,9 +5,9 @@ from __future__ import annotations
 import struct
 from pathlib import Path
 
-import cv2
 import numpy as np
 
+from occa_build.opencv import cv2
 from .errors import CaptureError
 
 DEFAULT_MAX_PIXELS = 50_000_000

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-import cv2
 import numpy as np
 
+from occa_build.opencv import cv2
 from .calibrate import Calibration, Pose
 from .rings import RingImage
 

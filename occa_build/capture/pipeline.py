@@ -6,9 +6,9 @@ import hashlib
 from dataclasses import dataclass, field
 from typing import Sequence
 
-import cv2
 import numpy as np
 
+from occa_build.opencv import cv2
 from .board import BoardSpec
 from .calibrate import Calibration, Pose, detect_board, focal_from_views, solve_pose
 from .combine import multi_view, weighted

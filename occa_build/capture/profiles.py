@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-import cv2
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
+
+from occa_build.opencv import cv2
 
 MIN_CONTRAST = 12.0
 

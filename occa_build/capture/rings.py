@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 
+from occa_build.opencv import cv2
 from . import ellipse, profiles
 from .calibrate import Calibration, Pose
 from .errors import CaptureError

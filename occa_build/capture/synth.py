@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field, replace
 
-import cv2
 import numpy as np
 
+from occa_build.opencv import cv2
 from .board import BoardSpec, board_bitmap
 from .catenoid import neck_radius, profile
 

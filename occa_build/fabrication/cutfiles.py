@@ -227,7 +227,7 @@ def svg_text(drawing: SheetDrawing) -> str:
 
 def png_bytes(drawing: SheetDrawing, px_per_mm: float = 0.5) -> bytes:
     """A preview PNG: parts filled light grey, features in their layer colours, white background."""
-    import cv2
+    from occa_build.opencv import cv2
 
     w = max(1, int(round(drawing.width * px_per_mm)))
     h = max(1, int(round(drawing.height * px_per_mm)))

@@ -12,11 +12,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
-import cv2
 import numpy as np
 import scipy.fft as sf
 
 from occa_build.fabrication.nest_geometry import transform
+from occa_build.opencv import cv2
 
 QUAD_SEGS = 8
 SUB = 4  # sub-cells per cell side when painting
