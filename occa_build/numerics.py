@@ -7,8 +7,9 @@ OpenCV and its IPP do the same, and the rings measured from photos moved with th
 all three to the x86-64-v2 baseline that numpy 2 requires anyway, and BLAS to one thread (its
 reductions split by thread count), through the environment variables they read when they load.
 It must run before numpy is imported; ``import occa_build`` does it, and the build's worker
-processes inherit it; our modules load OpenCV through ``opencv``. ``signature`` names the arithmetic in effect, for the cache keys, and a
-task runs only in a process whose arithmetic its key names (``check``).
+processes inherit it; our modules load OpenCV through ``opencv``. ``signature`` names the
+arithmetic in effect, for the cache keys, and a task runs only in a process whose arithmetic its
+key names (``check``).
 """
 
 from __future__ import annotations
