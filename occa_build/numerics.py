@@ -20,7 +20,7 @@ import platform
 import sys
 import tempfile
 from importlib import metadata
-from typing import Any
+from types import ModuleType
 
 BLAS_CORE = "Nehalem"  # OpenBLAS's x86-64-v2 kernels (SSE4.2, no AVX, no FMA)
 # numpy's dispatched features above the x86-64-v2 baseline: 2.4 groups them by level, earlier releases name each
@@ -79,7 +79,7 @@ def pin() -> bool:
     return True
 
 
-def opencv() -> Any:
+def opencv() -> ModuleType:
     """The cv2 module, loaded without the notice OpenCV prints on stderr for each feature the pin
     turns off that this CPU lacks (anything else it prints passes)."""
     if "cv2" in sys.modules or os.environ.get("OPENCV_CPU_DISABLE") != OPENCV_FEATURES:

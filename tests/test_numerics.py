@@ -72,7 +72,7 @@ def opencv_above_v2(line: str) -> dict[str, bool]:
 
 
 @pytest.mark.parametrize("host", HOSTS)
-def test_import_pins_blas_kernels_threads_and_numpy_dispatch(host):
+def test_import_pins_blas_numpy_and_opencv_kernels(host):
     got = probe("import occa_build", host)
     assert got["cores"] and set(got["cores"]) == {"Nehalem"} and set(got["threads"]) == {1}
     assert got["dispatch"] == [] and got["signature"] == "x86-64-v2"
