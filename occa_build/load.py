@@ -75,8 +75,6 @@ def _dotted(path: tuple) -> str:
 
 def _fields_at(model: Any, path: tuple, data: Any) -> list[str]:
     """Valid key names of the table at ``path`` (following discriminated unions by ``kind``)."""
-    from typing import get_args
-
     from pydantic import BaseModel
 
     cur: Any = model

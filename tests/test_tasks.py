@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import pytest
-
 from conftest import ROOT
 from occa_build import tasks
 from occa_build.engine.graph import SpecView, read_inputs
