@@ -8,7 +8,7 @@ import threading
 import uuid
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable, Sequence
+from typing import Any, Iterable, Sequence
 
 import numpy as np
 
@@ -135,8 +135,8 @@ def drawings(parts: Iterable[Part], result: NestResult, cutter: Cutter,
 _EZDXF_LOCK = threading.Lock()
 
 
-def _dxf_text(drawing: SheetDrawing) -> str:
-    """Build and serialise the DXF document (call with fixed metadata switched on)."""
+def document(drawing: SheetDrawing) -> Any:
+    """An empty ezdxf document for the sheet: R2010 in mm, one layer per operation."""
     import ezdxf
 
     doc = ezdxf.new("R2010", setup=False)
@@ -148,19 +148,45 @@ def _dxf_text(drawing: SheetDrawing) -> str:
         lay.rgb = layer.rgb
         if not layer.output:
             lay.dxf.plot = 0
-    msp = doc.modelspace()
-    for e in drawing.entities:
-        attribs = {"layer": drawing.layer_name(e.layer)}
-        if e.kind == "poly":
-            msp.add_lwpolyline(e.points.tolist(), format="xy", close=e.closed, dxfattribs=attribs)
-        elif e.kind == "circle":
-            msp.add_circle(tuple(e.points[0]), e.radius, dxfattribs=attribs)
-        else:
-            msp.add_point(tuple(e.points[0]), dxfattribs=attribs)
+    return doc
+
+
+def _dxf_text(drawing: SheetDrawing) -> str:
+    """Build and serialise the DXF document (call with fixed metadata switched on). ezdxf makes the
+    document around an empty model space; the entities are written as ezdxf writes them (see
+    ``entities_dxf``), with the handles it would give them, so the bytes are ezdxf's own."""
+    doc = document(drawing)
+    first = int(str(doc.entitydb.handles), 16)
+    body = entities_dxf(drawing, first, doc.modelspace().layout_key)
+    doc.entitydb.handles.reset(f"{first + len(drawing.entities):X}")
     _register_classes_in_order(doc)
     stream = io.StringIO()
     doc.write(stream)
-    return stream.getvalue()
+    text = stream.getvalue()
+    at = text.index(_ENTITIES) + len(_ENTITIES)
+    return text[:at] + body + text[at:]
+
+
+_ENTITIES = "  0\nSECTION\n  2\nENTITIES\n"
+_DXF_TYPE = {"poly": "LWPOLYLINE", "circle": "CIRCLE", "point": "POINT"}
+
+
+def entities_dxf(drawing: SheetDrawing, first_handle: int, owner: str) -> str:
+    """The drawing's entities as DXF R2010 tags, byte for byte as ezdxf exports them: handles from
+    ``first_handle`` on in drawing order, owned by the block record ``owner`` (the model space)."""
+    out = []
+    for h, e in enumerate(drawing.entities, start=first_handle):
+        layer = drawing.layer_name(e.layer)
+        out.append(f"  0\n{_DXF_TYPE[e.kind]}\n  5\n{h:X}\n330\n{owner}\n100\nAcDbEntity\n  8\n{layer}\n")
+        xy = np.asarray(e.points, np.float64).reshape(-1, 2).tolist()
+        if e.kind == "poly":
+            out.append(f"100\nAcDbPolyline\n 90\n{len(xy)}\n 70\n{int(e.closed)}\n")
+            out.append(" 10\n%r\n 20\n%r\n" * len(xy) % tuple(v for p in xy for v in p))
+        elif e.kind == "circle":
+            out.append(f"100\nAcDbCircle\n 10\n{xy[0][0]!r}\n 20\n{xy[0][1]!r}\n 30\n0.0\n 40\n{float(e.radius)!r}\n")
+        else:
+            out.append(f"100\nAcDbPoint\n 10\n{xy[0][0]!r}\n 20\n{xy[0][1]!r}\n 30\n0.0\n")
+    return "".join(out)
 
 
 def _register_classes_in_order(doc: object) -> None:

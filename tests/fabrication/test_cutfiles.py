@@ -180,6 +180,46 @@ def test_machine_estimates_and_bom(job):
     assert text == bom_csv(bom_rows(parts, result))
 
 
+def _ezdxf_text(drawing) -> str:
+    """The sheet's entities added one by one through ezdxf's own API, and exported by ezdxf."""
+    import io
+
+    from occa_build.fabrication.cutfiles import _register_classes_in_order, document
+
+    doc = document(drawing)
+    msp = doc.modelspace()
+    for e in drawing.entities:
+        attribs = {"layer": drawing.layer_name(e.layer)}
+        if e.kind == "poly":
+            msp.add_lwpolyline(e.points.tolist(), format="xy", close=e.closed, dxfattribs=attribs)
+        elif e.kind == "circle":
+            msp.add_circle(tuple(e.points[0]), e.radius, dxfattribs=attribs)
+        else:
+            msp.add_point(tuple(e.points[0]), dxfattribs=attribs)
+    _register_classes_in_order(doc)
+    stream = io.StringIO()
+    doc.write(stream)
+    return stream.getvalue()
+
+
+def test_dxf_text_is_what_ezdxf_writes_for_the_same_entities(job, monkeypatch):
+    """The entities are written without ezdxf's entity objects (five times faster); the file must
+    be the one ezdxf exports from them, handles included: laser circles, a router's drill points,
+    open and closed polylines, kerf-suffixed layers."""
+    from occa_build.fabrication.cutfiles import _dxf_text, drawings
+
+    parts, result, cutter = job[:3]
+    router = Cutter("router", tool_diameter=6.0)
+    sheets = (drawings(parts, result, cutter) + drawings(parts, result, router)[:2]
+              + drawings(parts, result, cutter, kerf_offset=True)[:1])
+    kinds = {(e.kind, e.closed) for d in sheets for e in d.entities}
+    assert kinds == {("poly", True), ("poly", False), ("circle", True), ("point", False)}
+    assert any(d.layer_suffix for d in sheets)
+    monkeypatch.setattr(ezdxf.options, "write_fixed_meta_data_for_testing", True)
+    for d in sheets:
+        assert _dxf_text(d) == _ezdxf_text(d), d.index
+
+
 def test_dxf_bytes_do_not_depend_on_the_hash_seed(tmp_path):
     """ezdxf iterates a set when it adds CLASSES; the bytes must still match across processes."""
     import os
