@@ -102,9 +102,7 @@ def _subpaths(pts: np.ndarray) -> str:
     """``M x y L ... Z`` for each polygon (P, K, 2) in integer viewBox units."""
     q = np.rint(pts).astype(np.int64)
     p, k = q.shape[:2]
-    nums = q.reshape(p, -1).astype(str)
-    cmds = np.array(["M"] + ["L"] * (k - 1))
-    return "".join("".join(f"{c}{x} {y}" for c, x, y in zip(cmds, row[0::2], row[1::2])) + "Z" for row in nums)
+    return ("M%d %d" + "L%d %d" * (k - 1) + "Z") * p % tuple(q.reshape(-1).tolist()) if p * k else ""
 
 
 def batches(boxes: np.ndarray, style: np.ndarray) -> np.ndarray:
