@@ -30,6 +30,7 @@ from markupsafe import Markup
 from occa_build.assembly.context import appendix_context, default_bom, guide_context
 from occa_build.assembly.groups import Grouping
 from occa_build.assembly.kit import BomRow, Kit
+from occa_build.assembly.pdflayers import drawer, lift
 from occa_build.assembly.sequence import Plan
 from occa_build.assembly.suspension import Suspension
 
@@ -165,12 +166,13 @@ def guide_pdf(html: bytes, epoch: int = 0) -> tuple[bytes, tuple[str, ...]]:
     from weasyprint.urls import URLFetcher
 
     stamp = datetime.fromtimestamp(int(epoch), timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    lifted, layers = lift(html)
     with _source_date(epoch):
-        doc = weasyprint.HTML(string=html.decode("utf-8"), base_url=None,
+        doc = weasyprint.HTML(string=lifted.decode("utf-8"), base_url=None,
                               url_fetcher=URLFetcher(allowed_protocols=("data",))).render()
         doc.metadata.created = doc.metadata.modified = stamp
         ident = hashlib.sha256(html).hexdigest()[:32].encode()
-        pdf = doc.write_pdf(pdf_identifier=ident)
+        pdf = doc.write_pdf(pdf_identifier=ident, finisher=drawer(layers))
     order = _section_order(html)
     return pdf, page_sections([list(p.anchors) for p in doc.pages], order)
 
