@@ -1,13 +1,13 @@
 """The painter's polygons of the guide's diagrams drawn straight into WeasyPrint's PDF.
 
 WeasyPrint parses an SVG path point by point in Python, which made drawing the diagrams' 216,000
-polygon corners half of the guide's rendering time. Before rendering, ``lift`` takes the leading
+polygon corners over a third of the guide's rendering time. Before rendering, ``lift`` takes the leading
 plain polygon paths out of each diagram (what ``projection.polygons_svg`` and ``outline_svg``
 write), leaving the rest (dots, labels, marks) in the image, and names the image; WeasyPrint lays
 the page out as before, and ``drawer`` then writes the lifted paths as PDF operators under the
-page's own content, at the image's place, scaled and clipped as the SVG would be. What the paths
-were drawn over in the SVG, nothing, they are drawn over in the PDF; what was drawn over them
-still is.
+page's own content, at the image's place, scaled and clipped as the SVG would be. In the SVG the
+lifted paths came first, over nothing; in the PDF they come first too, under the rest of the page
+(the guide gives its diagrams no background), so what was drawn over them still is.
 """
 
 from __future__ import annotations
