@@ -1,13 +1,14 @@
 """The painter's polygons of the guide's diagrams drawn straight into WeasyPrint's PDF.
 
 WeasyPrint parses an SVG path point by point in Python, which made drawing the diagrams' 216,000
-polygon corners over a third of the guide's rendering time. Before rendering, ``lift`` takes the leading
-plain polygon paths out of each diagram (what ``projection.polygons_svg`` and ``outline_svg``
-write), leaving the rest (dots, labels, marks) in the image, and names the image; WeasyPrint lays
-the page out as before, and ``drawer`` then writes the lifted paths as PDF operators under the
-page's own content, at the image's place, scaled and clipped as the SVG would be. In the SVG the
-lifted paths came first, over nothing; in the PDF they come first too, under the rest of the page
-(the guide gives its diagrams no background), so what was drawn over them still is.
+polygon corners over a third of the guide's rendering time. Before rendering, ``lift`` takes the
+leading plain polygon paths out of each diagram (what ``projection.polygons_svg`` and
+``outline_svg`` write), leaving the rest (dots, labels, marks) in the image, and names the image;
+WeasyPrint lays the page out as before, and ``drawer`` then writes the lifted paths as PDF
+operators under the page's own content, at the image's place, scaled and clipped as the SVG would
+be. In the SVG the lifted paths came first, over nothing; in the PDF they come first too, under
+the rest of the page (the guide gives its diagrams no background), so what was drawn over them
+still is.
 """
 
 from __future__ import annotations
@@ -91,7 +92,8 @@ def lift(html: bytes) -> tuple[bytes, dict[str, Layer]]:
         name = f"{ID_PREFIX}{len(layers)}"
         layers[name] = layer
         uri = base64.b64encode(svg.encode("utf-8"))
-        return b'<img class="diagram" id="' + name.encode() + b'" ' + m.group(1) + b'src="data:image/svg+xml;base64,' + uri + b'"'
+        return (b'<img class="diagram" id="' + name.encode() + b'" ' + m.group(1)
+                + b'src="data:image/svg+xml;base64,' + uri + b'"')
 
     return _IMG.sub(one, html), layers
 
@@ -123,7 +125,8 @@ def drawer(layers: dict[str, Layer]) -> Callable[[Any, Any], None]:
             parts = []
             for name, where in page.anchors.items():
                 if name in layers and name not in drawn:
-                    parts.append(layer_stream(layers[name], float(where[0]), float(where[1]), float(page.height)))
+                    left, top = float(where[0]), float(where[1])
+                    parts.append(layer_stream(layers[name], left, top, float(page.height)))
                     drawn.add(name)
             if not parts:
                 continue
@@ -133,7 +136,8 @@ def drawer(layers: dict[str, Layer]) -> Callable[[Any, Any], None]:
             pdf_page["Contents"] = pydyf.Array([stream.reference, pdf_page["Contents"]])
         missing = sorted(set(layers) - drawn)
         if missing:
-            raise RuntimeError(f"guide PDF: {len(missing)} diagram layers found no image to draw in ({missing[0]}, ...)")
+            raise RuntimeError(f"guide PDF: {len(missing)} diagram layers found no image to draw in "
+                               f"({missing[0]}, ...)")
 
     return finish
 
