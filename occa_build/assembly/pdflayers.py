@@ -50,16 +50,15 @@ def _rgb(colour: str, op: str) -> str:
 
 def path_ops(fill: str, stroke: str, width: str | None, dash: str | None, d: str) -> str:
     """One SVG path of ``M x y L x y ... Z`` subpaths (integers) as PDF operators, its own graphics state."""
+    filled, stroked = fill != "none", stroke != "none"
     head = ["q"]
-    if fill != "none":
+    if filled:
         head.append(_rgb(fill, "rg"))
-    if stroke != "none":
-        head += [_rgb(stroke, "RG"), f"{width or '1'} w", "1 j"]
+    if stroked:
+        head += [_rgb(stroke, "RG"), f"{width or '1'} w"] + ["1 j"] * (width is not None)
         if dash:
             head.append(f"[{dash}] 0 d")
-    paint = "B" if fill != "none" and stroke != "none" else ("f" if fill != "none" else "S")
-    if fill == "none" and stroke == "none":
-        paint = "n"
+    paint = {(True, True): "B", (True, False): "f", (False, True): "S", (False, False): "n"}[filled, stroked]
     body = _LINE.sub(r"\1 l ", _MOVE.sub(r"\1 m ", d)).replace("Z", "h ")
     return " ".join(head) + "\n" + body + paint + " Q\n"
 
