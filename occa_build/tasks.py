@@ -631,7 +631,7 @@ TASKS: tuple[Task, ...] = (
                 "material.density", "material.thickness"),
          deps=("subdivided", "relaxed", "fabrication"), libs=("numpy", "scipy", "networkx"),
          doc="pre-assembly groups, assembly order, hanging points", cost=1.5),
-    Task("guide_main", guide_main, version=2,
+    Task("guide_main", guide_main, version=3,
          reads=("project", "assembly.paper", "rivets.spares", "rivets.diameter", "material", "outputs.guide_formats"),
          deps=("subdivided", "relaxed", "fabrication", "assembly"),
          libs=("numpy", "jinja2", "weasyprint", "pydyf", "fonttools", "shapely"),

@@ -161,7 +161,8 @@ def page_sections(anchor_pages: list[list[str]], order: list[str]) -> tuple[str,
 
 
 def guide_pdf(html: bytes, epoch: int = 0) -> tuple[bytes, tuple[str, ...]]:
-    """Render HTML to PDF bytes with WeasyPrint; also each page's section label."""
+    """Render HTML to PDF bytes with WeasyPrint, the diagrams' polygons written as PDF operators
+    (``pdflayers``); also each page's section label."""
     import weasyprint
     from weasyprint.urls import URLFetcher
 
