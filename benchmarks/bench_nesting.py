@@ -236,6 +236,7 @@ def run_spyrrow(parts: list[Part], gap: float, rotation: str, step: float, secon
     strip_len = sum(lengths.values())
     return dict(sheets=None, split={c: round(v / (H - 2 * MARGIN), 2) for c, v in lengths.items()},
                 util=part_area / (W * strip_len), equiv=part_area / ((W - 2 * MARGIN) * strip_len), seconds=dt,
+                lengths=strip_len / (H - 2 * MARGIN),
                 bound=int(sum(np.ceil(v / (H - 2 * MARGIN)) for v in lengths.values())))
 
 
@@ -246,7 +247,8 @@ GOAL_GAP = 0.10  # utilisation at most this far below spyrrow's strip density
 def goal(label: str, ours: dict, peers: dict[str, dict | None]) -> str:
     """One of our rows against the goal: fewer sheets than every multi-sheet peer, utilisation within
     GOAL_GAP of spyrrow's strip density (the strict, mixed comparison: our whole sheets against its
-    used strip), in under GOAL_SECONDS."""
+    used strip), in under GOAL_SECONDS. The density part is a line in spyrrow's strip length, which
+    the verdict prints: how close a verdict is shows there."""
     counted = {k: r["sheets"] for k, r in peers.items() if r is not None and r["sheets"] is not None}
     fewer = bool(counted) and all(ours["sheets"] < n for n in counted.values())
     rivals = ", ".join(f"{k} {n}" for k, n in counted.items())
@@ -257,9 +259,12 @@ def goal(label: str, ours: dict, peers: dict[str, dict | None]) -> str:
     if strip is not None:
         below = 1.0 - ours["util"] / strip["equiv"]
         near = below <= GOAL_GAP
+        line = (1.0 - GOAL_GAP) * ours["sheets"] * W * H / ((W - 2 * MARGIN) * (H - 2 * MARGIN))
         says.append(f"utilisation {100 * ours['util']:.1f} % is {100 * abs(below):.1f} % "
                     f"{'below' if below >= 0 else 'above'} spyrrow's {100 * strip['equiv']:.1f} % strip density "
-                    f"({'' if near else 'NOT '}within {100 * GOAL_GAP:g} %)")
+                    f"({'' if near else 'NOT '}within {100 * GOAL_GAP:g} %; with {ours['sheets']} sheets that holds "
+                    f"while spyrrow's strips need at least {line:.2f} sheet lengths, and they needed "
+                    f"{strip['lengths']:.2f})")
     else:
         says.append("spyrrow did not run")
     fast = ours["seconds"] < GOAL_SECONDS
