@@ -259,7 +259,7 @@ def goal(label: str, ours: dict, peers: dict[str, dict | None]) -> str:
     if strip is not None:
         below = 1.0 - ours["util"] / strip["equiv"]
         near = below <= GOAL_GAP
-        line = (1.0 - GOAL_GAP) * ours["sheets"] * W * H / ((W - 2 * MARGIN) * (H - 2 * MARGIN))
+        line = (1.0 - GOAL_GAP) * strip["lengths"] * strip["equiv"] / ours["util"]  # util / equiv grows with it
         says.append(f"utilisation {100 * ours['util']:.1f} % is {100 * abs(below):.1f} % "
                     f"{'below' if below >= 0 else 'above'} spyrrow's {100 * strip['equiv']:.1f} % strip density "
                     f"({'' if near else 'NOT '}within {100 * GOAL_GAP:g} %; with {ours['sheets']} sheets that holds "
