@@ -7,11 +7,20 @@ need is no longer than its long usable side. Sparrow keeps its separation from t
 well as between parts, so the strip it is given is wider and longer by that much on each side (the
 sheet's margin already keeps parts off its edge). A fixed seed, one worker and a budget of
 evaluations (never of time) make every answer the same on every machine of one CPU architecture.
+
+Sparrow goes on shrinking its strip long after the parts fit the sheet, and spyrrow cannot be told
+where to stop. ``first_fit`` watches its progress reports from a thread and, at the first layout
+within the sheet, ends the run the one way spyrrow offers: a signal, whose Python handler raises
+inside spyrrow's check for signals. The answer is that first layout, read from the reports, so it
+does not depend on when the run actually ended (nor on whether it could be ended early at all).
 """
 
 from __future__ import annotations
 
-from typing import Sequence
+import _thread
+import signal
+import threading
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -22,6 +31,8 @@ EVALUATIONS = 50000  # sparrow's candidate placements per layout attempt (about 
 PROBE_EVALUATIONS = 1  # sparrow's first, greedy layout and at most one separation: a cheap guess at the length needed
 TIME_LIMIT = 3600  # s; never reached at EVALUATIONS, so the evaluation budget alone ends a run
 SEPARATION_EPS = 0.02  # mm added to the spacing: sparrow's coordinates are single precision
+POLL = 0.002  # s between two looks at a run's progress reports
+STOP_SIGNAL = getattr(signal, "SIGUSR1", signal.SIGINT)  # its handler is ours only while a run is watched
 
 
 def strip_orientations(outline: np.ndarray, candidates: Sequence[float], strip: tuple[float, float]) -> list[float]:
@@ -36,34 +47,132 @@ def strip_orientations(outline: np.ndarray, candidates: Sequence[float], strip: 
     return keep
 
 
-def solve(outlines: Sequence[np.ndarray], orientations: Sequence[Sequence[float]], strip: tuple[float, float],
-          gap: float, evaluations: int = EVALUATIONS) -> tuple[float, list[tuple[float, np.ndarray]] | None]:
-    """The strip length sparrow needs for the outlines over the strip's length (inf if it finds no
-    first placement for some part), and their poses (angle in degrees, then translation) inside the
-    strip [0, strip[0]] x [0, strip[1]], at least ``gap`` apart, when that is at most 1. The caller
-    checks the exact geometry."""
+Poses = list[tuple[float, np.ndarray]]
+
+
+def _instance(outlines: Sequence[np.ndarray], orientations: Sequence[Sequence[float]], strip: tuple[float, float],
+              gap: float):
     import spyrrow
 
     items = [spyrrow.Item(str(k), [(float(x), float(y)) for x, y in outline], demand=1,
                           allowed_orientations=[float(a) for a in oris])
              for k, (outline, oris) in enumerate(zip(outlines, orientations))]
+    return spyrrow.StripPackingInstance("sheet", float(strip[1]) + 2 * float(gap), items)
+
+
+def _config(gap: float, evaluations: int):
+    import spyrrow
+
+    return spyrrow.StripPackingConfig(total_computation_time=TIME_LIMIT, min_items_separation=gap + SEPARATION_EPS,
+                                      seed=SEED, num_workers=1, max_evaluations=evaluations)
+
+
+def _answer(solution, n: int, strip: tuple[float, float], gap: float) -> tuple[float, Poses | None]:
+    """The strip length a solution needs over the strip's, and its poses in the strip frame when it
+    fits (sparrow's walls are ``gap`` outside the strip)."""
     wall = float(gap)  # sparrow keeps gap + SEPARATION_EPS from its walls: SEPARATION_EPS from the sheet's
-    instance = spyrrow.StripPackingInstance("sheet", float(strip[1]) + 2 * wall, items)
-    config = spyrrow.StripPackingConfig(total_computation_time=TIME_LIMIT, min_items_separation=gap + SEPARATION_EPS,
-                                        seed=SEED, num_workers=1, max_evaluations=evaluations)
-    try:
-        solution = instance.solve(config)
-    except RuntimeError:  # no first placement found for some part
-        return float("inf"), None
     needed = (solution.width - 2 * wall) / strip[0]
     if solution.width > strip[0] + 2 * wall:
         return needed, None
-    poses: list[tuple[float, np.ndarray] | None] = [None] * len(outlines)
+    poses: list[tuple[float, np.ndarray] | None] = [None] * n
     for placed in solution.placed_items:
         poses[int(placed.id)] = (float(placed.rotation), np.array(placed.translation, float) - wall)
     if any(p is None for p in poses):
         return needed, None
     return needed, poses  # type: ignore[return-value]
+
+
+def solve(outlines: Sequence[np.ndarray], orientations: Sequence[Sequence[float]], strip: tuple[float, float],
+          gap: float, evaluations: int = EVALUATIONS) -> tuple[float, Poses | None]:
+    """The strip length sparrow needs for the outlines over the strip's length (inf if it finds no
+    first placement for some part), and their poses (angle in degrees, then translation) inside the
+    strip [0, strip[0]] x [0, strip[1]], at least ``gap`` apart, when that is at most 1. The caller
+    checks the exact geometry."""
+    try:
+        solution = _instance(outlines, orientations, strip, gap).solve(_config(gap, evaluations))
+    except RuntimeError:  # no first placement found for some part
+        return float("inf"), None
+    return _answer(solution, len(outlines), strip, gap)
+
+
+class _Stop(Exception):
+    """Raised by the stop signal's handler inside spyrrow's check for signals: ends the run there."""
+
+
+def _raise_stop(signum, frame) -> None:
+    raise _Stop
+
+
+def _checkpoint() -> None:
+    """A Python call: pending signal handlers run on entering it."""
+
+
+def run_watched(instance, config, queue, found: Callable[[], bool]):
+    """``instance.solve(config, progress=queue)`` while another thread calls ``found`` every POLL
+    seconds and ends the run once it returns True. Only the main thread gets signals, so elsewhere
+    the run goes on to its end. Returns sparrow's solution, None when it found no first placement
+    or when the stop came after the run's last check."""
+    done = threading.Event()
+    stoppable = threading.current_thread() is threading.main_thread()
+
+    def watch() -> None:
+        while not done.wait(POLL):
+            if found():
+                if stoppable:
+                    _thread.interrupt_main(STOP_SIGNAL)
+                return
+
+    previous = signal.signal(STOP_SIGNAL, _raise_stop) if stoppable else None
+    watcher = threading.Thread(target=watch, name="sparrow-watch", daemon=True)
+    watcher.start()
+    solution = None
+    try:
+        try:
+            solution = instance.solve(config, progress=queue)
+        except (_Stop, RuntimeError):  # a stop after the run's last check; no first placement
+            pass
+        while True:  # the watcher's one stop, if it sends it after the run, is handled here
+            try:
+                done.set()
+                watcher.join()
+                _checkpoint()
+                break
+            except _Stop:
+                pass
+    finally:
+        if stoppable:
+            signal.signal(STOP_SIGNAL, previous)
+    return solution
+
+
+def first_fit(outlines: Sequence[np.ndarray], orientations: Sequence[Sequence[float]], strip: tuple[float, float],
+              gap: float, evaluations: int = EVALUATIONS) -> tuple[float, Poses | None, int | None]:
+    """``solve`` stopped at the first layout sparrow reports within the strip: that layout, with the
+    number of progress reports up to it (a measure of the work done, for the caller's budget; None
+    when no layout fits and the run went to its end). The answer is that of the run left to its end
+    with its first fitting report taken, wherever and whenever the run is actually ended."""
+    import spyrrow
+
+    queue = spyrrow.ProgressQueue()
+    target = float(strip[0]) + 2 * float(gap)
+    feasible = (spyrrow.ReportType.ExplFeas, spyrrow.ReportType.CmprFeas)
+    hit: list = []
+    seen = [0]
+
+    def scan() -> bool:
+        for kind, solution in queue.drain():
+            seen[0] += 1
+            if kind in feasible and solution.width <= target:
+                hit.append(solution)
+                return True
+        return False
+
+    final = run_watched(_instance(outlines, orientations, strip, gap), _config(gap, evaluations), queue, scan)
+    if hit or scan():
+        return _answer(hit[0], len(outlines), strip, gap) + (seen[0],)
+    if final is None:
+        return float("inf"), None, None
+    return _answer(final, len(outlines), strip, gap) + (None,)
 
 
 def lay_out(outlines: Sequence[np.ndarray], orientations: Sequence[Sequence[float]], strip: tuple[float, float],

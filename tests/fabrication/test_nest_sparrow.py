@@ -80,6 +80,7 @@ def test_a_part_that_fits_a_sheet_as_it_is_needs_no_sparrow(monkeypatch):
     alone = _alone(items, spec, 1)
     kit = nesting._RasterKit.make(items, spec, 1)
     monkeypatch.setattr(nest_sparrow, "solve", no_sparrow)
+    monkeypatch.setattr(nest_sparrow, "first_fit", no_sparrow)
     merged, spent = _elim(items, alone, spec, 1, 10 ** 9, kit=kit)
     assert len(merged) == 1 and 0 < spent < 2 * nesting.SPARROW_CALL  # an attempt holds two parts at least
     check_layout(parts, NestResult(tuple(nesting.sheet_layouts(merged, items, "outer", spec)), (), 0), spec)
@@ -155,14 +156,13 @@ def test_a_left_out_part_goes_where_sparrows_first_layout_fits(monkeypatch):
     assert fill[0] < fill[1]  # the emptiest first, as the recombination orders them
 
     full = []
-    solve = nest_sparrow.solve
+    first_fit = nest_sparrow.first_fit
 
     def counted(*args, **kwargs):
-        evaluations = args[4] if len(args) > 4 else kwargs.get("evaluations", nest_sparrow.EVALUATIONS)
-        full.extend([evaluations] if evaluations != nest_sparrow.PROBE_EVALUATIONS else [])
-        return solve(*args, **kwargs)
+        full.append(args[4] if len(args) > 4 else kwargs.get("evaluations", nest_sparrow.EVALUATIONS))
+        return first_fit(*args, **kwargs)
 
-    monkeypatch.setattr(nest_sparrow, "solve", counted)
+    monkeypatch.setattr(nest_sparrow, "first_fit", counted)
     joiner = nesting._Joiner(items, spec, 0, 10 ** 9, None)
     home, laid = joiner.settle(homes, index["X-480"])
     assert home == 1 and not full
@@ -246,3 +246,88 @@ def test_recombination_takes_the_layouts_that_hold_most_and_fits_the_rest_in():
         some = nesting._recombine(items, start, capped.patterns, capped)
         assert capped.spent <= cap and len(some) in (2, 3)
         assert sorted(i for s in some for i, _, _ in s) == list(range(len(items)))
+
+
+def _ells():
+    """Six L-shaped parts whose first greedy layout needs 1.05 strip lengths: sparrow fits them after
+    some 50 reports and goes on shrinking for some 200 more."""
+    sizes = [(238, 185, 50), (235, 148, 70), (340, 131, 60), (249, 138, 61), (233, 161, 58), (336, 93, 59)]
+    shapes = [np.array([[0, 0], [a, 0], [a, t], [t, t], [t, b], [0, b]], float) for a, b, t in sizes]
+    return shapes, [[0.0, 90.0, 180.0, 270.0]] * len(shapes), (700.0, 300.0), 5.0
+
+
+def test_first_fit_is_the_first_layout_a_whole_run_reports_within_the_strip():
+    """The answer is read off the run's reports: the same run left to its end (its reports read here
+    straight from spyrrow) reports that layout first among those within the strip, after as many
+    reports; the layout is the same on the main thread, where the run is ended there, and on
+    another thread, where it cannot be; and a strip too short for the parts gives no layout."""
+    import concurrent.futures
+    import spyrrow
+
+    shapes, oris, strip, gap = _ells()
+    queue = spyrrow.ProgressQueue()
+    final = nest_sparrow._instance(shapes, oris, strip, gap).solve(nest_sparrow._config(gap, 20000), progress=queue)
+    reports = queue.drain()
+    within = strip[0] + 2 * gap
+    k = next(k for k, (kind, s) in enumerate(reports)
+             if kind in (spyrrow.ReportType.ExplFeas, spyrrow.ReportType.CmprFeas) and s.width <= within)
+    assert reports[0][1].width > within and k + 1 < len(reports) and final.width < reports[k][1].width
+    needed, poses, seen = nest_sparrow.first_fit(shapes, oris, strip, gap, 20000)
+    assert seen == k + 1 and needed == pytest.approx((reports[k][1].width - 2 * gap) / strip[0])
+    expected = {int(p.id): (p.rotation, np.array(p.translation) - gap) for p in reports[k][1].placed_items}
+    for j, (angle, at) in enumerate(poses):
+        assert angle == expected[j][0] and np.array_equal(at, expected[j][1])
+    with concurrent.futures.ThreadPoolExecutor(1) as pool:
+        elsewhere = pool.submit(nest_sparrow.first_fit, shapes, oris, strip, gap, 20000).result()
+    assert elsewhere[2] == seen and all(a == b and np.array_equal(s, t) for (a, s), (b, t) in zip(elsewhere[1], poses))
+    short = nest_sparrow.first_fit(shapes, oris, (0.5 * strip[0], strip[1]), gap, 2000)
+    assert short[0] > 1.0 and short[1] is None and short[2] is None
+
+
+def test_a_watched_run_ends_when_its_watcher_says_so():
+    """A run given 30 s (and no evaluation budget) ends within a few seconds of its watcher saying
+    so, returns sparrow's layout, and leaves the stop signal's handler as it found it."""
+    import signal
+    import time
+
+    import spyrrow
+
+    shapes, oris, strip, gap = _ells()
+    instance = nest_sparrow._instance(shapes * 4, oris * 4, strip, gap)
+    config = spyrrow.StripPackingConfig(total_computation_time=30, early_termination=False, seed=1, num_workers=1,
+                                        min_items_separation=gap)
+    calls = []
+    before = signal.getsignal(nest_sparrow.STOP_SIGNAL)
+    start = time.monotonic()
+    solution = nest_sparrow.run_watched(instance, config, spyrrow.ProgressQueue(), lambda: calls.append(0) or len(calls) > 50)
+    assert time.monotonic() - start < 10.0 and len(calls) == 51
+    assert len(solution.placed_items) == 24 and signal.getsignal(nest_sparrow.STOP_SIGNAL) is before
+
+
+def test_an_attempt_that_fits_is_charged_for_the_work_up_to_its_first_fit(monkeypatch):
+    """A full sparrow attempt costs SPARROW_CALL a part when it finds no layout; one that fits stops
+    there and costs its first layout's share (PROBE_CALL a part) plus REPORT_CALL for each progress
+    report up to the fit, never more than the full charge."""
+    parts = _c_and_square()
+    spec = SheetSpec(rotation="free", spacing=5.0)
+    items, _ = nesting._prepare(parts, spec, 1)
+    answers = []
+    first_fit = nest_sparrow.first_fit
+
+    def recorded(*args, **kwargs):
+        answers.append(first_fit(*args, **kwargs))
+        return answers[-1]
+
+    monkeypatch.setattr(nest_sparrow, "first_fit", recorded)
+    alone = _alone(items, spec, 1)
+    joiner = nesting._Joiner(items, spec, 1, 10 ** 9, None)
+    laid = joiner.relay(alone[0], 1)
+    assert laid is not None and len(answers) == 1 and answers[0][2] is not None
+    fitted = min(nesting.SPARROW_CALL * 2, nesting.PROBE_CALL * 2 + nesting.REPORT_CALL * answers[0][2])
+    assert joiner.spent == fitted < nesting.SPARROW_CALL * 2
+    bars = [_bar("A-600", 600), _bar("B-600", 600)]  # 600 + 10 + 600 mm > 1000 mm: no layout holds both
+    spec = SheetSpec(width=1020, height=220, margin=10, spacing=10, rotation="locked")
+    items, _ = nesting._prepare(bars, spec, 0)
+    joiner = nesting._Joiner(items, spec, 0, 10 ** 9, None)
+    assert joiner.relay(_alone(items, spec, 0)[0], 1) is None
+    assert len(answers) == 2 and answers[-1][2] is None and joiner.spent == nesting.SPARROW_CALL * 2
