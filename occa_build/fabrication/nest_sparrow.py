@@ -140,8 +140,8 @@ def run_watched(instance, config, queue, found: Callable[[], bool]):
             except _Stop:
                 pass
     finally:
-        if stoppable:
-            signal.signal(STOP_SIGNAL, previous)
+        if stoppable:  # a handler set outside Python reads as None and cannot be put back
+            signal.signal(STOP_SIGNAL, signal.SIG_DFL if previous is None else previous)
     return solution
 
 
