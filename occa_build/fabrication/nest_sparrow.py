@@ -13,6 +13,9 @@ where to stop. ``first_fit`` watches its progress reports from a thread and, at 
 within the sheet, ends the run the one way spyrrow offers: a signal, whose Python handler raises
 inside spyrrow's check for signals. The answer is that first layout, read from the reports, so it
 does not depend on when the run actually ended (nor on whether it could be ended early at all).
+The same check makes spyrrow end a run on Ctrl-C and swallow the KeyboardInterrupt; every run
+here raises it again once the run has ended, so an interrupted layout is never taken for an
+answer (nor cached).
 """
 
 from __future__ import annotations
@@ -32,7 +35,7 @@ PROBE_EVALUATIONS = 1  # sparrow's first, greedy layout and at most one separati
 TIME_LIMIT = 3600  # s; never reached at EVALUATIONS, so the evaluation budget alone ends a run
 SEPARATION_EPS = 0.02  # mm added to the spacing: sparrow's coordinates are single precision
 POLL = 0.002  # s between two looks at a run's progress reports
-STOP_SIGNAL = getattr(signal, "SIGUSR1", signal.SIGINT)  # its handler is ours only while a run is watched
+STOP_SIGNAL = getattr(signal, "SIGUSR1", None)  # its handler is ours only while a run is watched
 
 
 def strip_orientations(outline: np.ndarray, candidates: Sequence[float], strip: tuple[float, float]) -> list[float]:
@@ -88,9 +91,8 @@ def solve(outlines: Sequence[np.ndarray], orientations: Sequence[Sequence[float]
     first placement for some part), and their poses (angle in degrees, then translation) inside the
     strip [0, strip[0]] x [0, strip[1]], at least ``gap`` apart, when that is at most 1. The caller
     checks the exact geometry."""
-    try:
-        solution = _instance(outlines, orientations, strip, gap).solve(_config(gap, evaluations))
-    except RuntimeError:  # no first placement found for some part
+    solution = run_watched(_instance(outlines, orientations, strip, gap), _config(gap, evaluations))
+    if solution is None:  # no first placement found for some part
         return float("inf"), None
     return _answer(solution, len(outlines), strip, gap)
 
@@ -107,13 +109,28 @@ def _checkpoint() -> None:
     """A Python call: pending signal handlers run on entering it."""
 
 
-def run_watched(instance, config, queue, found: Callable[[], bool]):
-    """``instance.solve(config, progress=queue)`` while another thread calls ``found`` every POLL
-    seconds and ends the run once it returns True. Only the main thread gets signals, so elsewhere
-    the run goes on to its end. Returns sparrow's solution, None when it found no first placement
-    or when the stop came after the run's last check."""
+def run_watched(instance, config, queue=None, found: Callable[[], bool] | None = None):
+    """``instance.solve(config, progress=queue)``; with ``found``, another thread calls it every POLL
+    seconds meanwhile and ends the run once it returns True. spyrrow ends a run on any signal whose
+    Python handler raises, and swallows the exception, so a Ctrl-C during the run is noted and
+    raised again once the run has ended: an interrupted run never passes for a finished one. Only
+    the main thread gets signals; elsewhere a run always goes on to its end. Returns sparrow's
+    solution, None when it found no first placement or when the stop came after the run's last
+    check."""
+    main = threading.current_thread() is threading.main_thread()
+    interrupted: list[int] = []
+
+    def on_interrupt(signum, frame) -> None:
+        interrupted.append(signum)
+        raise KeyboardInterrupt
+
+    handlers = {}
+    if main and signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        handlers[signal.SIGINT] = on_interrupt
+    stoppable = main and found is not None and STOP_SIGNAL is not None
+    if stoppable:
+        handlers[STOP_SIGNAL] = _raise_stop
     done = threading.Event()
-    stoppable = threading.current_thread() is threading.main_thread()
 
     def watch() -> None:
         while not done.wait(POLL):
@@ -122,16 +139,18 @@ def run_watched(instance, config, queue, found: Callable[[], bool]):
                     _thread.interrupt_main(STOP_SIGNAL)
                 return
 
-    previous = signal.signal(STOP_SIGNAL, _raise_stop) if stoppable else None
-    watcher = threading.Thread(target=watch, name="sparrow-watch", daemon=True)
-    watcher.start()
+    previous = {sig: signal.signal(sig, handler) for sig, handler in handlers.items()}
+    watcher = None
+    if found is not None:
+        watcher = threading.Thread(target=watch, name="sparrow-watch", daemon=True)
+        watcher.start()
     solution = None
     try:
         try:
-            solution = instance.solve(config, progress=queue)
+            solution = instance.solve(config) if queue is None else instance.solve(config, progress=queue)
         except (_Stop, RuntimeError):  # a stop after the run's last check; no first placement
             pass
-        while True:  # the watcher's one stop, if it sends it after the run, is handled here
+        while watcher is not None:  # the watcher's one stop, if it sends it after the run, is handled here
             try:
                 done.set()
                 watcher.join()
@@ -139,9 +158,11 @@ def run_watched(instance, config, queue, found: Callable[[], bool]):
                 break
             except _Stop:
                 pass
-    finally:
-        if stoppable:  # a handler set outside Python reads as None and cannot be put back
-            signal.signal(STOP_SIGNAL, signal.SIG_DFL if previous is None else previous)
+    finally:  # a handler set outside Python reads as None and cannot be put back
+        for sig, handler in previous.items():
+            signal.signal(sig, signal.SIG_DFL if handler is None else handler)
+    if interrupted:
+        raise KeyboardInterrupt
     return solution
 
 

@@ -331,3 +331,36 @@ def test_an_attempt_that_fits_is_charged_for_the_work_up_to_its_first_fit(monkey
     joiner = nesting._Joiner(items, spec, 0, 10 ** 9, None)
     assert joiner.relay(_alone(items, spec, 0)[0], 1) is None
     assert len(answers) == 2 and answers[-1][2] is None and joiner.spent == nesting.SPARROW_CALL * 2
+
+
+@pytest.mark.parametrize("watched", [False, True])
+def test_ctrl_c_during_a_run_stops_it_and_is_raised_again(watched):
+    """spyrrow ends a run on Ctrl-C and swallows the KeyboardInterrupt; a run of 30 s interrupted
+    after 0.2 s raises it within a few seconds, with or without a watcher, so an interrupted run
+    never passes for a finished one, and Python's own handler is back afterwards."""
+    import _thread
+    import signal
+    import threading
+    import time
+
+    import spyrrow
+
+    shapes, oris, strip, gap = _ells()
+    instance = nest_sparrow._instance(shapes * 4, oris * 4, strip, gap)
+    config = spyrrow.StripPackingConfig(total_computation_time=30, early_termination=False, seed=1, num_workers=1,
+                                        min_items_separation=gap)
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        timer = threading.Timer(0.2, _thread.interrupt_main)
+        start = time.monotonic()
+        timer.start()
+        with pytest.raises(KeyboardInterrupt):
+            if watched:
+                nest_sparrow.run_watched(instance, config, spyrrow.ProgressQueue(), lambda: False)
+            else:
+                nest_sparrow.run_watched(instance, config)
+        timer.join()
+        assert time.monotonic() - start < 10.0
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    finally:
+        signal.signal(signal.SIGINT, before)
