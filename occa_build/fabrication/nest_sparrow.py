@@ -159,6 +159,7 @@ def run_watched(instance, config, queue=None, found: Callable[[], bool] | None =
             except _Stop:
                 pass
     finally:  # a handler set outside Python reads as None and cannot be put back
+        done.set()
         for sig, handler in previous.items():
             signal.signal(sig, signal.SIG_DFL if handler is None else handler)
     if interrupted:
