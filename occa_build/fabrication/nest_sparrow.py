@@ -31,7 +31,7 @@ from occa_build.fabrication.nest_geometry import transform
 
 SEED = 20230
 EVALUATIONS = 50000  # sparrow's candidate placements per layout attempt (about 1 s on Occa's sheets)
-PROBE_EVALUATIONS = 1  # sparrow's first, greedy layout and at most one separation: a cheap guess at the length needed
+PROBE_EVALUATIONS = 1  # the budget of a run for its greedy layout alone (ended at its first report where it can be)
 TIME_LIMIT = 3600  # s; never reached at EVALUATIONS, so the evaluation budget alone ends a run
 SEPARATION_EPS = 0.02  # mm added to the spacing: sparrow's coordinates are single precision
 POLL = 0.002  # s between two looks at a run's progress reports
@@ -167,6 +167,33 @@ def run_watched(instance, config, queue=None, found: Callable[[], bool] | None =
     return solution
 
 
+def _first_report(outlines: Sequence[np.ndarray], orientations: Sequence[Sequence[float]], strip: tuple[float, float],
+                  gap: float, evaluations: int, accept: Callable[[object, object], bool]):
+    """A sparrow run ended at its first progress report that ``accept(kind, solution)`` takes:
+    that solution, the number of reports up to it and None; else None, None and the run's final
+    solution (None when it found no first placement). The answer is that of the run left to its
+    end, wherever and whenever the run is actually ended."""
+    import spyrrow
+
+    queue = spyrrow.ProgressQueue()
+    hit: list = []
+    seen = [0]
+
+    def scan() -> bool:
+        for kind, solution in queue.drain():
+            if hit:
+                break
+            seen[0] += 1
+            if accept(kind, solution):
+                hit.append(solution)
+        return bool(hit)
+
+    final = run_watched(_instance(outlines, orientations, strip, gap), _config(gap, evaluations), queue, scan)
+    if hit or scan():
+        return hit[0], seen[0], None
+    return None, None, final
+
+
 def first_fit(outlines: Sequence[np.ndarray], orientations: Sequence[Sequence[float]], strip: tuple[float, float],
               gap: float, evaluations: int = EVALUATIONS) -> tuple[float, Poses | None, int | None]:
     """``solve`` stopped at the first layout sparrow reports within the strip: that layout, with the
@@ -175,26 +202,27 @@ def first_fit(outlines: Sequence[np.ndarray], orientations: Sequence[Sequence[fl
     with its first fitting report taken, wherever and whenever the run is actually ended."""
     import spyrrow
 
-    queue = spyrrow.ProgressQueue()
     target = float(strip[0]) + 2 * float(gap)
     feasible = (spyrrow.ReportType.ExplFeas, spyrrow.ReportType.CmprFeas)
-    hit: list = []
-    seen = [0]
-
-    def scan() -> bool:
-        for kind, solution in queue.drain():
-            seen[0] += 1
-            if kind in feasible and solution.width <= target:
-                hit.append(solution)
-                return True
-        return False
-
-    final = run_watched(_instance(outlines, orientations, strip, gap), _config(gap, evaluations), queue, scan)
-    if hit or scan():
-        return _answer(hit[0], len(outlines), strip, gap) + (seen[0],)
+    found, reports, final = _first_report(outlines, orientations, strip, gap, evaluations,
+                                          lambda kind, solution: kind in feasible and solution.width <= target)
+    if found is not None:
+        return _answer(found, len(outlines), strip, gap) + (reports,)
     if final is None:
         return float("inf"), None, None
     return _answer(final, len(outlines), strip, gap) + (None,)
+
+
+def greedy(outlines: Sequence[np.ndarray], orientations: Sequence[Sequence[float]], strip: tuple[float, float],
+           gap: float) -> tuple[float, Poses | None]:
+    """Sparrow's first, greedy layout, before any search (its first progress report; the run is
+    ended there): the strip length it needs over the strip's (inf if it finds no first placement
+    for some part), and its poses when that is at most 1. Its time grows with the square of the
+    parts (each is placed against all placed before it)."""
+    found, _, _ = _first_report(outlines, orientations, strip, gap, PROBE_EVALUATIONS, lambda kind, solution: True)
+    if found is None:
+        return float("inf"), None
+    return _answer(found, len(outlines), strip, gap)
 
 
 def lay_out(outlines: Sequence[np.ndarray], orientations: Sequence[Sequence[float]], strip: tuple[float, float],

@@ -518,7 +518,7 @@ def _repack_tail(items: list[_Item], sheets: list[list[Slot]], spec: SheetSpec, 
 
 
 SPARROW_CALL = 2200  # budget evaluations per part of a sparrow attempt (its time grows with them; Occa: 0.36 s a part)
-PROBE_CALL = 290  # the same for sparrow's first layout alone (Occa: 0.13 of a full attempt's time)
+PROBE_CALL = 40  # budget evaluations per part squared for sparrow's first, greedy layout alone (its time grows so)
 REPORT_CALL = 18  # budget evaluations per progress report of an attempt stopped at its first fit (Occa: 1.8 ms each)
 SPARROW_GRID = 5.0  # degrees between the angles sparrow may try in 'free' rotation
 ELIM_CANDIDATES = 6  # emptiest sheets that the elimination tries to empty
@@ -564,19 +564,20 @@ class _Sparrow:
         oris = [self._angles(i, turns.get(i, self.turn)) for i in members]
         return members, oris, float(SPARROW_CALL * len(members))
 
-    def sheet(self, members: list[int], oris: list[list[float]], evaluations: int = nest_sparrow.EVALUATIONS
+    def sheet(self, members: list[int], oris: list[list[float]], probe: bool = False
               ) -> tuple[float, list[Slot] | None, int | None]:
         """The strip length sparrow needs for parts ``members`` at strip angles ``oris`` over the
         sheet's (inf when some part has no angle), their slots when they fit the sheet, and, for a
         full attempt, which stops at its first layout that fits, sparrow's progress reports up to
-        that layout (None when it ran to its end: see ``nest_sparrow.first_fit``)."""
+        that layout (None when it ran to its end: see ``nest_sparrow.first_fit``). A ``probe`` is
+        sparrow's first, greedy layout alone (``nest_sparrow.greedy``)."""
         if not all(oris):
             return float("inf"), None, None
         outlines, gap = [self.items[i].part.outline for i in members], self.spec.gap + SPACING_EPS
-        if evaluations > nest_sparrow.PROBE_EVALUATIONS:
-            needed, poses, reports = nest_sparrow.first_fit(outlines, oris, self.strip, gap, evaluations)
+        if probe:
+            (needed, poses), reports = nest_sparrow.greedy(outlines, oris, self.strip, gap), None
         else:
-            (needed, poses), reports = nest_sparrow.solve(outlines, oris, self.strip, gap, evaluations), None
+            needed, poses, reports = nest_sparrow.first_fit(outlines, oris, self.strip, gap)
         if poses is None:
             return needed, None, reports
         out = []
@@ -634,7 +635,7 @@ class _Joiner:
         self._charge(cost)
         _, laid, reports = self.sparrow.sheet(members, oris)
         if reports is not None:  # stopped at its first fit: charged for the work up to it
-            self.spent -= cost - min(cost, PROBE_CALL * len(members) + REPORT_CALL * reports)
+            self.spent -= cost - min(cost, PROBE_CALL * len(members) ** 2 + REPORT_CALL * reports)
         if laid is None:
             self.failed.add(key)
         elif self.patterns is not None:
@@ -647,8 +648,8 @@ class _Joiner:
         key = self._key(slots, i)
         if key not in self.probes:
             members, oris, _ = self.sparrow.attempt(slots, i)
-            self._charge(float(PROBE_CALL * len(members)))
-            self.probes[key] = self.sparrow.sheet(members, oris, nest_sparrow.PROBE_EVALUATIONS)[:2]
+            self._charge(float(PROBE_CALL * len(members) ** 2))
+            self.probes[key] = self.sparrow.sheet(members, oris, probe=True)[:2]
             if self.probes[key][1] is not None and self.patterns is not None:
                 self.patterns.add([self.probes[key][1]])
         return self.probes[key]

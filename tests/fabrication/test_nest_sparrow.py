@@ -167,7 +167,7 @@ def test_a_left_out_part_goes_where_sparrows_first_layout_fits(monkeypatch):
     home, laid = joiner.settle(homes, index["X-480"])
     assert home == 1 and not full
     assert joiner.rank(homes, index["X-480"]) == [1, 0]  # the elimination's order after a failed move
-    assert joiner.spent == nesting.PROBE_CALL * (2 + 4)
+    assert joiner.spent == nesting.PROBE_CALL * (2 ** 2 + 4 ** 2)
     assert joiner.probes[(frozenset([index["A-560"]]), index["X-480"])][0] > 1.0  # A's first layout is too long
     result = NestResult(tuple(nesting.sheet_layouts([homes[0], laid], items, "outer", spec)), (), 0)
     check_layout(parts, result, spec)
@@ -284,6 +284,34 @@ def test_first_fit_is_the_first_layout_a_whole_run_reports_within_the_strip():
     assert short[0] > 1.0 and short[1] is None and short[2] is None
 
 
+def test_greedy_is_the_first_layout_a_whole_run_reports():
+    """A probe is sparrow's greedy layout, before any search: the first report of the same run left
+    to its end (read here straight from spyrrow), with the poses of that report when it fits,
+    the same on another thread, where the run cannot be ended there; none when it is too long."""
+    import concurrent.futures
+    import spyrrow
+
+    shapes, oris, strip, gap = _ells()
+    queue = spyrrow.ProgressQueue()
+    nest_sparrow._instance(shapes, oris, strip, gap).solve(nest_sparrow._config(gap, 20000), progress=queue)
+    first = queue.drain()[0][1]
+    needed, poses = nest_sparrow.greedy(shapes, oris, strip, gap)
+    assert needed == pytest.approx((first.width - 2 * gap) / strip[0]) and needed > 1.0 and poses is None
+    roomy = (1.2 * strip[0], strip[1])
+    queue = spyrrow.ProgressQueue()
+    nest_sparrow._instance(shapes, oris, roomy, gap).solve(nest_sparrow._config(gap, 2000), progress=queue)
+    reports = queue.drain()
+    assert len(reports) > 1 and reports[-1][1].width < reports[0][1].width  # the run goes on past its first
+    needed, poses = nest_sparrow.greedy(shapes, oris, roomy, gap)
+    assert needed == pytest.approx((reports[0][1].width - 2 * gap) / roomy[0]) and needed <= 1.0
+    expected = {int(p.id): (p.rotation, np.array(p.translation) - gap) for p in reports[0][1].placed_items}
+    assert all(angle == expected[j][0] and np.array_equal(at, expected[j][1]) for j, (angle, at) in enumerate(poses))
+    with concurrent.futures.ThreadPoolExecutor(1) as pool:
+        elsewhere = pool.submit(nest_sparrow.greedy, shapes, oris, roomy, gap).result()
+    assert elsewhere[0] == needed and all(a == b and np.array_equal(s, t)
+                                          for (a, s), (b, t) in zip(elsewhere[1], poses))
+
+
 def test_a_watched_run_ends_when_its_watcher_says_so():
     """A run given 30 s (and no evaluation budget) ends within a few seconds of its watcher saying
     so, returns sparrow's layout, and leaves the stop signal's handler as it found it."""
@@ -306,7 +334,7 @@ def test_a_watched_run_ends_when_its_watcher_says_so():
 
 def test_an_attempt_that_fits_is_charged_for_the_work_up_to_its_first_fit(monkeypatch):
     """A full sparrow attempt costs SPARROW_CALL a part when it finds no layout; one that fits stops
-    there and costs its first layout's share (PROBE_CALL a part) plus REPORT_CALL for each progress
+    there and costs its first layout's share (PROBE_CALL a part squared) plus REPORT_CALL for each progress
     report up to the fit, never more than the full charge."""
     parts = _c_and_square()
     spec = SheetSpec(rotation="free", spacing=5.0)
@@ -323,7 +351,7 @@ def test_an_attempt_that_fits_is_charged_for_the_work_up_to_its_first_fit(monkey
     joiner = nesting._Joiner(items, spec, 1, 10 ** 9, None)
     laid = joiner.relay(alone[0], 1)
     assert laid is not None and len(answers) == 1 and answers[0][2] is not None
-    fitted = min(nesting.SPARROW_CALL * 2, nesting.PROBE_CALL * 2 + nesting.REPORT_CALL * answers[0][2])
+    fitted = min(nesting.SPARROW_CALL * 2, nesting.PROBE_CALL * 2 ** 2 + nesting.REPORT_CALL * answers[0][2])
     assert joiner.spent == fitted < nesting.SPARROW_CALL * 2
     bars = [_bar("A-600", 600), _bar("B-600", 600)]  # 600 + 10 + 600 mm > 1000 mm: no layout holds both
     spec = SheetSpec(width=1020, height=220, margin=10, spacing=10, rotation="locked")
