@@ -617,7 +617,7 @@ TASKS: tuple[Task, ...] = (
                 "tags"),
          deps=("subdivided", "relaxed", "splices"), libs=("numpy", "shapely", "trimesh"),
          doc="strips, layers, rivets, tags, unrolled parts with closure tabs and splices", cost=1.5),
-    *(Task(f"nest_{c}", fn, version=13, reads=NEST_READS, deps=("fabrication",),
+    *(Task(f"nest_{c}", fn, version=14, reads=NEST_READS, deps=("fabrication",),
            libs=("numpy", "scipy", "shapely", "opencv-contrib-python-headless", "spyrrow"),
            doc=f"true-shape nesting of the {c} parts", cost=cost)
       for c, fn, cost in zip(COLOURS, (nest_inner, nest_outer), (6.0, 5.5))),

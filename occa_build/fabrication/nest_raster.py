@@ -155,6 +155,13 @@ def _score(rule: str, pos: np.ndarray, ext: np.ndarray, grid: RasterGrid) -> tup
     raise ValueError(f"unknown raster score {rule!r}")
 
 
+WORK = ("searches", "coarse masks", "fine masks", "free positions", "spectra")
+"""What a placement search's time is made of, as ``RasterSheet.work`` counts it: the search itself,
+each rotation mask correlated over the coarse grid and each over the fine one (most of a search's
+time wherever the coarse test passes), the free positions scored, and the sheet's occupancy
+spectra (after each placement)."""
+
+
 class RasterSheet:
     """One sheet's occupancy and the parts committed to it."""
 
@@ -163,6 +170,7 @@ class RasterSheet:
         self.occupied = np.zeros(grid.shape, np.uint8)
         self.coarse_shape = tuple(sf.next_fast_len(n // COARSE + 3, real=True) for n in grid.shape)
         self.items: list[tuple[int, float, np.ndarray]] = []
+        self.work = np.zeros(len(WORK))  # what the placement searches did so far, counted as WORK says
         self._spectra: tuple[np.ndarray, np.ndarray] | None = None
         self._room: tuple[int, float] | None = None
 
@@ -198,7 +206,10 @@ class RasterSheet:
         sel = self.fitting(shape)
         if not len(sel):
             return None
+        self.work[0] += 1
+        self.work[1] += len(sel)
         if self._spectra is None:
+            self.work[4] += 1
             occ = self.occupied.astype(np.float32)
             coarse = _pool_occupied(self.occupied, COARSE, self.coarse_shape).astype(np.float32)
             self._spectra = (sf.rfft2(occ, workers=FFT_WORKERS), sf.rfft2(coarse, workers=FFT_WORKERS))
@@ -209,12 +220,14 @@ class RasterSheet:
         sel = [int(k) for k, ok in zip(sel, rough) if ok.any()]
         if not sel:
             return None
+        self.work[2] += len(sel)
         fine = self._free([shape.masks[k] for k in sel], self._spectra[0], grid.shape, [limits[k] for k in sel])
         best = None
         for k, free in zip(sel, fine):
-            if not free.any():
-                continue
             jj, ii = np.nonzero(free)
+            self.work[3] += len(jj)
+            if not len(jj):
+                continue
             pos = np.stack([ii, jj], axis=1) * grid.cell
             first, second = _score(rule, pos, shape.exts[k], grid)
             i = int(np.lexsort((second, first))[0])
@@ -242,30 +255,31 @@ class OutOfBudget(Exception):
 
 def fill(sheet: RasterSheet, remaining: Sequence[int], shapes: dict[int, RasterShape], classes: Sequence[int],
          outline_at: Callable[[int, float, np.ndarray], np.ndarray], rule: str = SCORES[0],
-         cap: int | None = None) -> tuple[list[int], int]:
+         cost: Sequence[float] = (0, 1, 0, 0, 0), cap: float | None = None) -> tuple[list[int], float]:
     """Fill ``sheet``, which may hold parts already, first-fit in ``remaining`` order by one score rule:
-    returns the parts left and the masks tried. Raises OutOfBudget rather than try more than ``cap``."""
+    returns the parts left and the work done, priced by ``cost`` (per unit of each of WORK; by
+    default the coarse masks tried). Raises OutOfBudget with the work done once that passes ``cap``."""
     left = list(remaining)
     dead: set[int] = set()
-    tried = 0
+    price = np.asarray(cost, float)
+    start = sheet.work.copy()
     while True:
         found = None
         for pos, i in enumerate(left):
             c = classes[i]
             if c in dead:
                 continue
-            n = len(sheet.fitting(shapes[c]))
-            if cap is not None and tried + n > cap:
-                raise OutOfBudget(tried)
-            tried += n
             spot = sheet.best(shapes[c], rule)
+            spent = float((sheet.work - start) @ price)
+            if cap is not None and spent > cap:
+                raise OutOfBudget(spent)
             if spot is None:
                 dead.add(c)
                 continue
             found = (pos, i, spot)
             break
         if found is None:
-            return left, tried
+            return left, float((sheet.work - start) @ price)
         pos, i, (_, k, at) = found
         rotation = shapes[classes[i]].rotations[k]
         sheet.place(i, rotation, outline_at(i, rotation, at), at)
@@ -274,41 +288,52 @@ def fill(sheet: RasterSheet, remaining: Sequence[int], shapes: dict[int, RasterS
 
 def first_fit(order: Sequence[int], shapes: dict[int, RasterShape], classes: Sequence[int], areas: Sequence[float],
               outline_at: Callable[[int, float, np.ndarray], np.ndarray], grid: RasterGrid,
-              rules: Sequence[str] = SCORES[:1], cap: int | None = None,
-              progress: Callable[[int, int], None] | None = None,
+              rules: Sequence[str] = SCORES[:1], cost: Sequence[float] = (0, 1, 0, 0, 0), cap: float | None = None,
+              progress: Callable[[int, float], None] | None = None,
               give_up: Callable[[list[RasterSheet], list[int]], bool] | None = None,
-              ) -> tuple[list[RasterSheet] | None, int]:
+              afford: Callable[[np.ndarray], int] | None = None,
+              ) -> tuple[list[RasterSheet] | None, float]:
     """Fill sheets one by one. Each sheet is filled once per score rule, each step placing the first
     part in ``order`` that fits anywhere; the fill with the most part area (``areas[i]``) is kept.
 
     Part i uses its class's shape ``shapes[classes[i]]``; ``outline_at(i, rotation, offset)`` is the
     outline that a class placement gives part i, in sheet coordinates. Returns the sheets (None when
-    the run stopped rather than try more than ``cap`` rotation masks, so a bounded run stays
-    deterministic) and the masks tried. ``progress(sheets, tried)`` is called after each sheet;
-    the run also stops with None once ``give_up(sheets, remaining)`` says it is not worth going on.
+    the run stopped once its work, priced by ``cost`` as in ``fill``, passed ``cap``, so a bounded
+    run stays deterministic) and the work done. ``progress(sheets, work)`` is called after each
+    sheet; the run also stops with None once ``give_up(sheets, remaining)`` says it is not worth
+    going on. With ``afford``, only the first ``afford(work)`` rules are used, ``work`` being what
+    the first sheet's fill by the first rule did (``RasterSheet.work``: a pass's cost is known only
+    once it has started); with none, the run stops there with None.
     """
     sheets: list[RasterSheet] = []
-    tried = 0
+    spent = 0.0
     remaining = list(order)
+    rules = list(rules)
     while remaining:
         best = None
-        for rule in rules:
+        k = 0
+        while k < len(rules):
             sheet = RasterSheet(grid)
             try:
-                left, used = fill(sheet, remaining, shapes, classes, outline_at, rule,
-                                  None if cap is None else cap - tried)
+                left, used = fill(sheet, remaining, shapes, classes, outline_at, rules[k], cost,
+                                  None if cap is None else cap - spent)
             except OutOfBudget as stop:
-                return None, tried + int(stop.spent)
-            tried += used
+                return None, spent + stop.spent
+            spent += used
+            if afford is not None and not sheets and k == 0:
+                rules = rules[:afford(sheet.work)]
+                if not rules:
+                    return None, spent
             area = sum(areas[i] for i, _, _ in sheet.items)
             if best is None or area > best[0] + 1e-6:
                 best = (area, sheet, left)
+            k += 1
         _, sheet, remaining = best
         if not sheet.items:
             raise AssertionError(f"part {remaining[0]} fits no empty sheet")
         sheets.append(sheet)
         if progress:
-            progress(len(sheets), tried)
+            progress(len(sheets), spent)
         if give_up is not None and remaining and give_up(sheets, remaining):
-            return None, tried
-    return sheets, tried
+            return None, spent
+    return sheets, spent

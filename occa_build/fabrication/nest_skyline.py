@@ -11,6 +11,11 @@ from occa_build.fabrication.nest_geometry import Profile
 
 
 BATCH = 32  # columns whose exact offset is computed at a time
+WORK = ("rotations", "searches", "batches", "bound cells", "exact cells")
+"""What the placement searches' time is made of, as ``SkylineSheet.work`` counts it: the rotations
+tried, the column searches made (those the window test did not rule out), the batches of exact
+offsets, and the cells (skyline against profile values) of the block bounds and of the exact
+offsets computed."""
 
 
 @dataclass
@@ -42,6 +47,7 @@ class SkylineSheet:
 
     def __post_init__(self) -> None:
         self.sky = np.full(self.columns, self.v_floor)
+        self.work = np.zeros(len(WORK))
         self._levels: list[np.ndarray] | None = None
         self._views: dict[int, np.ndarray] = {}
 
@@ -69,6 +75,7 @@ class SkylineSheet:
     def _best(self, csum: np.ndarray, profiles: list[Profile]) -> Spot | None:
         """Lowest-scoring feasible position over the given rotations, or None."""
         best: Spot | None = None
+        self.work[0] += len(profiles)
         for prof in profiles:
             nb = len(prof.low)
             nk = self.columns - nb + 1
@@ -115,6 +122,8 @@ class SkylineSheet:
         hi_k = min(nk - 1, int(np.floor((self.u_max - self.u_origin - prof.u_raw_hi) / self.dx + 1e-9)))
         if lo_k > hi_k:
             return None
+        self.work[1] += 1
+        self.work[3] += len(prof.blocks[1]) * (hi_k + 1 - lo_k)
         lower = self._lower(prof, lo_k, hi_k, floor)
         ok = lower + prof.v_high <= self.v_limit + 1e-9
         if not ok.any():
@@ -133,6 +142,8 @@ class SkylineSheet:
             if bound[start] > best_score:
                 break
             rows = win[chunk]
+            self.work[2] += 1
+            self.work[4] += rows.size
             rows -= prof.low
             voff = np.maximum(rows.max(axis=1), floor)
             mean = mean_sky[start:start + BATCH]

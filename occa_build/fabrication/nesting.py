@@ -22,9 +22,9 @@ Slot = tuple[int, float, np.ndarray]  # item index, class rotation (degrees), cl
 EVALUATIONS_PER_SECOND = 10000
 SPACING_EPS = 0.02
 RASTER_SHARE = 1.0  # of the budget left to it the raster pass's estimated cost may take for it to run
-RASTER_WEIGHT = 1.5  # budget evaluations per raster mask tried (a coarse FFT correlation over the sheet)
+SKYLINE_COST = (0.0, 0.77, 0.23, 5.7e-5, 4.5e-6)  # budget evaluations per unit of nest_skyline.WORK (fitted, see README)
+RASTER_COST = (1.2, 0.14, 9.7, 5.1e-4, 31.0)  # budget evaluations per unit of nest_raster.WORK (fitted, see README)
 RASTER_PREP = 60  # budget evaluations per congruence class prepared for the raster pass
-POCKET_WEIGHT = 1.0  # budget evaluations per mask tried in a full sheet's pockets (most fail on the coarse grid)
 RASTER_PROBE = 3  # raster sheets filled before a pass may be given up as unable to beat the best layout
 RASTER_CELLS = 64000  # raster cells per sheet (5 mm on a 1000 x 1600 mm sheet)
 
@@ -250,7 +250,7 @@ def _pack(items: list[_Item], order: Sequence[int], spec: SheetSpec, u_axis: int
           window: int = 6, kit: "_RasterKit | None" = None, cap: float | None = None) -> tuple[list[list[Slot]], float]:
     """Fill skyline sheets one by one, in ``order``; with a raster ``kit``, each full sheet's pockets
     are then filled from the parts left (``_RasterKit.pockets``). Returns the sheets and the
-    evaluations spent; raises OutOfBudget rather than spend more than ``cap``."""
+    evaluations spent; raises OutOfBudget, with what it spent, once that passes ``cap``."""
     sheets: list[list[Slot]] = []
     spent = 0.0
     remaining = list(order)
@@ -270,10 +270,10 @@ def _pack(items: list[_Item], order: Sequence[int], spec: SheetSpec, u_axis: int
 
 
 def _skyline_fill(items: list[_Item], remaining: list[int], spec: SheetSpec, u_axis: int, gap_weight: float,
-                  window: int = 6, cap: float | None = None) -> tuple[SkylineSheet, list[int], int]:
+                  window: int = 6, cap: float | None = None) -> tuple[SkylineSheet, list[int], float]:
     """One skyline sheet; each step places the best of the next ``window`` fitting parts. Returns the
-    sheet, the parts left (in order) and the evaluations spent; raises OutOfBudget rather than
-    spend more than ``cap``."""
+    sheet, the parts left (in order) and the evaluations spent (its searches' work priced by
+    SKYLINE_COST); raises OutOfBudget, with what it spent, once that passes ``cap``."""
     gap = spec.gap + SPACING_EPS
     length = spec.height if u_axis == 1 else spec.width
     depth = spec.width if u_axis == 1 else spec.height
@@ -281,7 +281,7 @@ def _skyline_fill(items: list[_Item], remaining: list[int], spec: SheetSpec, u_a
     sheet = SkylineSheet(columns, spec.resolution, spec.margin - gap, spec.margin - gap,
                          depth - spec.margin, u_axis, spec.margin, length - spec.margin, gap, gap_weight)
     left = list(remaining)
-    evaluations = 0
+    price = np.asarray(SKYLINE_COST)
     dead: set[int] = set()  # congruence classes that no longer fit this sheet
     while left:
         found = []
@@ -290,10 +290,9 @@ def _skyline_fill(items: list[_Item], remaining: list[int], spec: SheetSpec, u_a
             c = items[i].cls
             if c in dead or c in seen:
                 continue
-            if cap is not None and evaluations + len(items[i].profiles) > cap:
-                raise OutOfBudget(evaluations)
             spot = sheet.best(items[i].profiles)
-            evaluations += len(items[i].profiles)
+            if cap is not None and float(sheet.work @ price) > cap:
+                raise OutOfBudget(float(sheet.work @ price))
             if spot is None:
                 dead.add(c)
             else:
@@ -308,7 +307,7 @@ def _skyline_fill(items: list[_Item], remaining: list[int], spec: SheetSpec, u_a
         del left[pos]
     if not sheet.items:
         raise AssertionError(f"part {items[left[0]].part.id} fits no empty sheet")
-    return sheet, left, evaluations
+    return sheet, left, float(sheet.work @ price)
 
 
 STALL_LIMIT = 200  # local-search moves without one sheet fewer before giving up (deterministic)
@@ -369,61 +368,60 @@ class _RasterKit:
         for i, rotation, off in slots:
             sheet.place(i, rotation, self.outline_at(i, rotation, off), off)
         order = sorted(left, key=lambda i: (-round(self.items[i].area, 1), self.items[i].part.id))
-        masks = None if cap is None else int(cap // POCKET_WEIGHT)
-        try:
-            rest, tried = fill(sheet, order, self.shapes, self.classes, self.outline_at, SCORES[0], masks)
-        except OutOfBudget as stop:
-            raise OutOfBudget(stop.spent * POCKET_WEIGHT) from None
+        rest, spent = fill(sheet, order, self.shapes, self.classes, self.outline_at, SCORES[0], RASTER_COST, cap)
         kept = set(rest)
-        return ([(i, float(r), off) for i, r, off in sheet.items], [i for i in left if i in kept],
-                tried * POCKET_WEIGHT)
+        return [(i, float(r), off) for i, r, off in sheet.items], [i for i in left if i in kept], spent
 
     def first_fit(self, order: Sequence[int], rules: Sequence[str], cap: float | None = None,
-                  progress: Callable[[int, int], None] | None = None,
-                  bound: int | None = None) -> tuple[list[list[Slot]] | None, float]:
-        """Raster first-fit sheets of the parts in ``order`` (see ``first_fit``): the sheets, None when
-        the run would pass ``cap`` or, at the mean fill of its first sheets, need more than ``bound``
-        sheets, and the evaluations spent."""
+                  progress: Callable[[int, float], None] | None = None,
+                  bound: int | None = None, afford: Callable[[np.ndarray], int] | None = None
+                  ) -> tuple[list[list[Slot]] | None, float]:
+        """Raster first-fit sheets of the parts in ``order`` (see ``first_fit``, ``afford`` too): the
+        sheets, None when the run passes ``cap`` or, at the mean fill of its first sheets, needs more
+        than ``bound`` sheets, and the evaluations spent."""
         areas = [it.area for it in self.items]
 
         def hopeless(sheets: list[RasterSheet], left: list[int]) -> bool:
             if bound is None or len(sheets) < RASTER_PROBE:
                 return False
             filled = sum(areas[i] for s in sheets for i, _, _ in s.items)
-            return len(sheets) * (1 + sum(areas[i] for i in left) / max(filled, 1e-9)) > bound + 0.5
+            return len(sheets) * (1 + sum(areas[i] for i in left) / max(filled, 1e-9)) > bound - 0.5
 
-        sheets, tried = first_fit(order, self.shapes, self.classes, areas, self.outline_at, self.grid, rules,
-                                  None if cap is None else int(cap / RASTER_WEIGHT), progress, hopeless)
+        sheets, spent = first_fit(order, self.shapes, self.classes, areas, self.outline_at, self.grid, rules,
+                                  RASTER_COST, cap, progress, hopeless, afford)
         slots = None if sheets is None else [[(i, float(r), off) for i, r, off in sh.items] for sh in sheets]
-        return slots, tried * RASTER_WEIGHT
+        return slots, spent
 
 
 def _raster(items: list[_Item], spec: SheetSpec, u_axis: int, budget: int,
             progress: Callable[[float, int], None] | None = None,
             kit: _RasterKit | None = None, bound: int | None = None) -> tuple[list[list[Slot]] | None, int]:
     """One raster first-fit pass, largest parts first, each sheet filled by as many score rules as
-    ``RASTER_SHARE`` of the budget affords by estimate: the sheets and the evaluations spent. The
+    ``RASTER_SHARE`` of the budget affords by estimate (each sheet at the cost of the first one's
+    fill by the first rule, for as many sheets as the ``bound``, else as the parts' area needs at
+    least): the sheets and the evaluations spent. The
     sheets are None when not even one rule is affordable, when the pass runs over the budget or
     (never expected) when the exact check finds its layout too tight. ``progress(spent, sheets)``
     follows it sheet by sheet. A ``kit`` made beforehand is used, and its cost not charged again. With
     a ``bound`` (the sheets of the best layout so far), a pass that will not beat it is given up."""
-    reps = sorted({it.cls for it in items})
-    turns = sum(len(raster_rotations(items[c].part.outline, spec.rotation, spec.rotation_step, u_axis)) for c in reps)
     usable = (spec.width - 2 * spec.margin) * (spec.height - 2 * spec.margin)
-    sheets_low = np.ceil(sum(it.area for it in items) / usable)
+    sheets = bound if bound is not None else max(1.0, np.ceil(sum(it.area for it in items) / usable))
     prep = 0 if kit is not None else _RasterKit.cost(items)
-    per_rule = RASTER_WEIGHT * sheets_low * turns
-    rules = SCORES[:int(np.clip((RASTER_SHARE * budget - prep) // max(per_rule, 1.0), 0, len(SCORES)))]
-    if len(items) < 2 or not rules:
+    if len(items) < 2 or prep >= RASTER_SHARE * budget:
         return None, 0
+
+    def afford(work: np.ndarray) -> int:
+        per_rule = float(work @ np.asarray(RASTER_COST)) * sheets
+        return int(np.clip((RASTER_SHARE * budget - prep) // max(per_rule, 1.0), 0, len(SCORES)))
+
     kit = kit or _RasterKit.make(items, spec, u_axis)
     if not kit.complete:
         return None, prep
     order = sorted(range(len(items)), key=lambda i: (-round(items[i].area, 1), items[i].part.id))
-    slots, tried = kit.first_fit(order, rules, budget - prep,
-                                 None if progress is None else lambda n, masks: progress(prep + masks * RASTER_WEIGHT, n),
-                                 bound)
-    spent = prep + int(tried)
+    slots, used = kit.first_fit(order, SCORES, budget - prep,
+                                None if progress is None else lambda n, work: progress(prep + work, n),
+                                bound, afford)
+    spent = prep + int(used)
     if slots is None:
         return None, spent
     return (slots if _spaced(items, slots, spec) else None), spent

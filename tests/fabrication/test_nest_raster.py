@@ -93,7 +93,7 @@ def test_nest_keeps_the_better_of_raster_and_skyline(monkeypatch, make):
     bends); on Occa-like bands the skyline is at least as good. The nester never does worse than
     either on its own."""
     parts = make()
-    spec = SheetSpec(rotation="free", spacing=5.0, time_budget=1.0)
+    spec = SheetSpec(rotation="free", spacing=5.0, time_budget=3.0)
     both = nest(parts, spec)
     check_layout(parts, both, spec)
     raster = raster_result(parts, spec, int(spec.time_budget * nesting.EVALUATIONS_PER_SECOND))
@@ -188,12 +188,12 @@ def test_pocket_filling_puts_a_part_inside_another_that_the_skyline_cannot_reach
     check_layout(parts, result, spec)
     with pytest.raises(nest_raster.OutOfBudget) as stop:
         nesting._pack(items, [0, 1], spec, 1, 1.0, kit=kit, cap=spent - 1)
-    assert stop.value.spent <= spent - 1
+    assert spent - 1 < stop.value.spent <= spent  # it stops at the first search past its cap
 
 
 def test_emptiest_sheets_are_repacked_into_fewer_within_the_cap():
     """Eight short strips, each alone on a sheet: repacking the emptiest sheets together merges them,
-    keeps every part once and the spacing, and never spends more than its cap."""
+    keeps every part once and the spacing, and stops at the first search past its cap."""
     parts = [strip_part(f"W-{k:02d}", "outer", 500 + 40 * k, 60) for k in range(8)]
     spec = SheetSpec(rotation="free", spacing=5.0)
     items, _ = nesting._prepare(parts, spec, 1)
@@ -206,7 +206,7 @@ def test_emptiest_sheets_are_repacked_into_fewer_within_the_cap():
     assert nesting._spaced(items, merged, spec)
     for cap in (0, spent // 3):
         some, used = nesting._repack_tail(items, alone, spec, 1, kit, variants, cap)
-        assert used <= cap and len(some) >= len(merged)
+        assert cap < used < spent and len(some) >= len(merged)
         assert sorted(i for s in some for i, _, _ in s) == list(range(len(items)))
 
 
@@ -224,3 +224,62 @@ def test_raster_pass_is_given_up_only_when_it_cannot_beat_the_bound():
     assert quit_ is None and used < spent
     kept, _ = kit.first_fit(order, nest_raster.SCORES[:1], bound=2 * len(full))
     assert kept is not None and [[i for i, _, _ in s] for s in kept] == [[i for i, _, _ in s] for s in full]
+
+
+def _outer_kit(parts, spec):
+    items, _ = nesting._prepare([p for p in parts if p.colour == "outer"], spec, 1)
+    kit = nesting._RasterKit.make(items, spec, 1)
+    order = sorted(range(len(items)), key=lambda i: -items[i].area)
+    return items, kit, order
+
+
+def test_a_search_counts_the_correlations_it_makes_and_the_positions_it_scores(monkeypatch):
+    """``RasterSheet.work``, which the budget charges, against counts of the work itself: the masks
+    correlated on the coarse and on the fine grid, the free positions those give, and the occupancy
+    spectra (two transforms of a 2-D grid each)."""
+    spec = SheetSpec(rotation="free", spacing=5.0)
+    items, kit, order = _outer_kit(bent_strips(10), spec)
+    seen = {"searches": 0, "coarse masks": 0, "fine masks": 0, "free positions": 0, "spectra": 0}
+    free, fitting, rfft2 = nest_raster.RasterSheet._free, nest_raster.RasterSheet.fitting, nest_raster.sf.rfft2
+
+    def counted_free(sheet, masks, spectrum, size, limits):
+        out = free(sheet, masks, spectrum, size, limits)
+        coarse = tuple(size) == tuple(sheet.coarse_shape)
+        seen["coarse masks" if coarse else "fine masks"] += len(masks)
+        seen["free positions"] += 0 if coarse else sum(int(f.sum()) for f in out)
+        return out
+
+    def counted_fitting(sheet, shape):
+        out = fitting(sheet, shape)
+        seen["searches"] += bool(len(out))
+        return out
+
+    def counted_rfft2(x, *args, **kwargs):
+        seen["spectra"] += 0.5 * (np.ndim(x) == 2)
+        return rfft2(x, *args, **kwargs)
+
+    monkeypatch.setattr(nest_raster.RasterSheet, "_free", counted_free)
+    monkeypatch.setattr(nest_raster.RasterSheet, "fitting", counted_fitting)
+    monkeypatch.setattr(nest_raster.sf, "rfft2", counted_rfft2)
+    sheets, spent = nest_raster.first_fit(order, kit.shapes, kit.classes, [it.area for it in items], kit.outline_at,
+                                          kit.grid, nest_raster.SCORES[:1], nesting.RASTER_COST)
+    work = np.sum([s.work for s in sheets], axis=0)
+    assert dict(zip(nest_raster.WORK, work.tolist())) == seen
+    assert seen["fine masks"] > 0 and seen["free positions"] > seen["fine masks"]
+    assert spent == pytest.approx(float(work @ np.asarray(nesting.RASTER_COST)))
+
+
+def test_the_raster_pass_uses_the_rules_its_first_sheet_says_it_affords():
+    """With ``afford``, a pass fills every sheet by as many rules as it says, judged on what the first
+    sheet's fill by the first rule did; with none it stops there."""
+    spec = SheetSpec(rotation="free")
+    items, kit, order = _outer_kit(occa_like(seed=6, n_inner=0, n_outer=40), spec)
+    two, spent_two = kit.first_fit(order, nest_raster.SCORES[:2])
+    asked = []
+    got, spent = kit.first_fit(order, nest_raster.SCORES, afford=lambda work: asked.append(work.copy()) or 2)
+    assert [[i for i, _, _ in s] for s in got] == [[i for i, _, _ in s] for s in two] and spent == spent_two
+    first = nest_raster.RasterSheet(kit.grid)
+    nest_raster.fill(first, order, kit.shapes, kit.classes, kit.outline_at, nest_raster.SCORES[0])
+    assert len(asked) == 1 and np.array_equal(asked[0], first.work)
+    none, spent_none = kit.first_fit(order, nest_raster.SCORES, afford=lambda work: 0)
+    assert none is None and spent_none == pytest.approx(float(first.work @ np.asarray(nesting.RASTER_COST)))

@@ -205,7 +205,7 @@ def test_skyline_search_finds_the_full_scans_best_column(seed):
     """The bounded search (block lower bounds, exact offsets in bound order) returns the same column
     and offset as scoring every column, on rugged skylines and profiles of every width class."""
     from occa_build.fabrication.nest_geometry import Profile
-    from occa_build.fabrication.nest_skyline import SkylineSheet
+    from occa_build.fabrication.nest_skyline import BATCH, SkylineSheet
 
     rng = np.random.default_rng(seed)
     sheet = SkylineSheet(700, 1.0, 0.0, 0.0, 900.0, 1, u_min=5.0, u_max=690.0, gap_pad=2.0)
@@ -219,7 +219,11 @@ def test_skyline_search_finds_the_full_scans_best_column(seed):
         exact = np.array([np.max(sheet.sky[k:k + nb] - low) for k in range(sheet.columns - nb + 1)])
         assert np.all(lower <= exact + 1e-9), "the block bound must never exceed the exact offset"
         csum = np.concatenate([[0.0], np.cumsum(sheet.sky)])
+        before = sheet.work.copy()
         spot = sheet._best_spot(csum, prof, nb, sheet.columns - nb + 1)
+        searches, batches, cells = (sheet.work - before)[[1, 2, 4]]
+        assert searches == 1 and cells % nb == 0 and batches <= cells / nb <= BATCH * batches
+        assert cells <= (sheet.columns - nb + 1) * nb  # what the budget is charged: the exact offsets computed
         brute = _brute_spot(sheet, prof)
         if brute is None:
             assert spot is None
