@@ -3,7 +3,8 @@
 Usage:
     python benchmarks/bench_nesting.py [--project projects/occa.toml] [--set occa|arcs|both]
                                        [--parts FILE.json|FILE.npz]
-                                       [--budget 20] [--compaction 15 50 ...] [--peer-seconds 60 | --peer-evaluations N]
+                                       [--budget 20] [--more-budgets 40 ...] [--compaction 15 50 ...]
+                                       [--peer-seconds 60 | --peer-evaluations N]
                                        [--no-peers]
 
 Each set's table ends with the issue's goal checked for each of our rows: fewer sheets than every
@@ -273,15 +274,17 @@ def goal(label: str, ours: dict, peers: dict[str, dict | None]) -> str:
 
 
 def bench(name: str, parts: list[Part], gap: float, rotation: str, step: float, budget: float,
-          peer_seconds: float, peers: bool, compaction: Sequence[float] = (), peer_evaluations: int | None = None) -> None:
+          peer_seconds: float, peers: bool, compaction: Sequence[float] = (), peer_evaluations: int | None = None,
+          more_budgets: Sequence[float] = ()) -> None:
     """Run every method on one part set and print a table, then each of our rows against the goal."""
     total = sum(map(area, parts))
     print(f"\n## {name}: {len(parts)} parts, spacing {gap:g} mm, rotation {rotation}"
           f"{'' if rotation != 'steps' else f' {step:g} deg'}, sheets {W:g} x {H:g} mm; "
           f"part area = {total / (W * H):.2f} sheets")
-    rows = [("ours (raster + skyline), 2 jobs", run_ours(parts, gap, rotation, step, budget, jobs=2))]
+    rows = [(f"ours {b:g} s (raster + skyline), 2 jobs", run_ours(parts, gap, rotation, step, b, jobs=2))
+            for b in (budget, *more_budgets)]
     for c in (c for c in compaction if c > 0):
-        rows.append((f"ours + {c:g} s sparrow compaction, 2 jobs",
+        rows.append((f"ours {budget:g} s + {c:g} s sparrow compaction, 2 jobs",
                      run_ours(parts, gap, rotation, step, budget, c, jobs=2)))
     ours = len(rows)
     named: dict[str, dict | None] = {}
@@ -294,14 +297,14 @@ def bench(name: str, parts: list[Part], gap: float, rotation: str, step: float, 
         rows += [("rectpack MaxRectsBssf (boxes)", named["rectpack"]),
                  (f"python-libnest2d NFP ({n_rot} rot.)", named["libnest2d"]),
                  (f"spyrrow strip, {label}", named["spyrrow"])]
-    print(f"| {'method':40s} | sheets | {'per colour':30s} | utilisation | strip density | seconds |")
-    print(f"|{'-' * 42}|--------|{'-' * 32}|-------------|---------------|---------|")
+    print(f"| {'method':44s} | sheets | {'per colour':30s} | utilisation | strip density | seconds |")
+    print(f"|{'-' * 46}|--------|{'-' * 32}|-------------|---------------|---------|")
     for label, r in rows:
         if r is None:
             continue
         sheets = f">={r['bound']}" if r["sheets"] is None else str(r["sheets"])
         equiv = f"{100 * r['equiv']:12.1f}%" if "equiv" in r else f"{'-':>13s}"
-        print(f"| {label:40s} | {sheets:>6s} | {json.dumps(r['split']):30s} | {100 * r['util']:10.1f}% | {equiv} | "
+        print(f"| {label:44s} | {sheets:>6s} | {json.dumps(r['split']):30s} | {100 * r['util']:10.1f}% | {equiv} | "
               f"{r['seconds']:7.1f} |")
     print("utilisation = part area / (sheets x 1000 x 1600); strip density = part area / usable strip area "
           "(ours: full sheets + used depth of each colour's last sheet); spyrrow 'sheets' = ceil(strip length / "
@@ -321,6 +324,9 @@ def main() -> None:
                     help="project whose real parts are nested (default projects/occa.toml; 'none' to skip)")
     ap.add_argument("--parts", type=Path, help="JSON or NPZ file of parts to nest instead of the synthetic sets")
     ap.add_argument("--budget", type=float, default=20.0, help="our time budget, s (deterministic evaluation budget)")
+    ap.add_argument("--more-budgets", type=float, nargs="*", default=[40.0],
+                    help="more time budgets, s, one plain row each after the first (default: 40 s, what the "
+                         "plain stages can do in about the goal's half minute)")
     ap.add_argument("--compaction", type=float, nargs="*", default=[15.0, 50.0],
                     help="our sparrow compaction budgets, s, one row each after the plain row (default: 15 s, "
                          "the row that stays under the goal's minute on a slow machine, and 50 s, the fewest "
@@ -336,7 +342,8 @@ def main() -> None:
     ap.add_argument("--step", type=float, default=None)
     ap.add_argument("--no-peers", action="store_true")
     a = ap.parse_args()
-    common = dict(budget=a.budget, peer_seconds=a.peer_seconds, peers=not a.no_peers, compaction=a.compaction,
+    common = dict(budget=a.budget, more_budgets=a.more_budgets, peer_seconds=a.peer_seconds, peers=not a.no_peers,
+                  compaction=a.compaction,
                   peer_evaluations=None if a.peer_evaluations is None else int(a.peer_evaluations))
     if a.parts:
         bench(a.parts.name, load_parts(a.parts), a.spacing or 5.0, a.rotation or "free", a.step or 15.0, **common)
