@@ -291,8 +291,8 @@ def _skyline_fill(items: list[_Item], remaining: list[int], spec: SheetSpec, u_a
             if c in dead or c in seen:
                 continue
             spot = sheet.best(items[i].profiles)
-            if cap is not None and float(sheet.work @ price) > cap:
-                raise OutOfBudget(float(sheet.work @ price))
+            if cap is not None and (spent := float(sheet.work @ price)) > cap:
+                raise OutOfBudget(spent)
             if spot is None:
                 dead.add(c)
             else:
@@ -377,8 +377,8 @@ class _RasterKit:
                   bound: int | None = None, afford: Callable[[np.ndarray], int] | None = None
                   ) -> tuple[list[list[Slot]] | None, float]:
         """Raster first-fit sheets of the parts in ``order`` (see ``first_fit``, ``afford`` too): the
-        sheets, None when the run passes ``cap`` or, at the mean fill of its first sheets, needs more
-        than ``bound`` sheets, and the evaluations spent."""
+        sheets, None when the run passes ``cap`` or, at the mean fill of its first sheets, needs no
+        fewer than ``bound`` sheets, and the evaluations spent."""
         areas = [it.area for it in self.items]
 
         def hopeless(sheets: list[RasterSheet], left: list[int]) -> bool:
